@@ -345,8 +345,12 @@ class Radar:
         order = np.argsort(obs, kind="stable")
         obs, ids = obs[order], ids[order]
         offsets = np.stack([dx[order], dy[order]], axis=1)
-        splits = np.cumsum(np.bincount(obs, minlength=n))[:-1]
-        return np.split(offsets, splits), np.split(ids.astype(np.int64), splits)
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(obs, minlength=n))]).tolist()
+        ids = ids.astype(np.int64)
+        return (
+            [offsets[a:b] for a, b in zip(bounds[:-1], bounds[1:])],
+            [ids[a:b] for a, b in zip(bounds[:-1], bounds[1:])],
+        )
 
 
 def neighbour_pairs(
@@ -371,28 +375,22 @@ def neighbour_pairs(
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
     m = x.shape[0]
-    obs_parts: list[np.ndarray] = []
-    tgt_parts: list[np.ndarray] = []
-    for ox in (-1, 0, 1):
-        for oy in (-1, 0, 1):
-            probe = key + (ox * width + oy)
-            start = np.searchsorted(sorted_key, probe, side="left")
-            stop = np.searchsorted(sorted_key, probe, side="right")
-            counts = stop - start
-            total = int(counts.sum())
-            if total == 0:
-                continue
-            obs = np.repeat(np.arange(m), counts)
-            first = np.cumsum(counts) - counts
-            pos = np.arange(total) - np.repeat(first, counts) + np.repeat(start, counts)
-            obs_parts.append(obs)
-            tgt_parts.append(order[pos])
-    obs = np.concatenate(obs_parts)
-    tgt = np.concatenate(tgt_parts)
+    offsets = np.array([ox * width + oy for ox in (-1, 0, 1) for oy in (-1, 0, 1)], dtype=np.int64)
+    probe = (key[None, :] + offsets[:, None]).ravel()
+    start = np.searchsorted(sorted_key, probe, side="left")
+    counts = np.searchsorted(sorted_key, probe, side="right") - start
+    total = int(counts.sum())
+    if total == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    obs = np.repeat(np.tile(np.arange(m), offsets.shape[0]), counts)
+    first = np.cumsum(counts) - counts
+    pos = np.arange(total) + np.repeat(start - first, counts)
+    tgt = order[pos]
     d2 = (x[tgt] - x[obs]) ** 2 + (y[tgt] - y[obs]) ** 2
     keep = (obs != tgt) & (d2 <= range_m * range_m)
     obs, tgt = obs[keep], tgt[keep]
-    sort = np.lexsort((tgt, obs))
+    sort = np.argsort(obs * m + tgt)
     return live_idx[obs[sort]], live_idx[tgt[sort]]
 
 
