@@ -7,6 +7,9 @@ turn any of them into one clear line and an exit code instead of a traceback.
 from __future__ import annotations
 
 
+_NO_VALUE = object()
+
+
 class AtaError(Exception):
     """Root of every error ata-companion raises on purpose."""
 
@@ -14,15 +17,16 @@ class AtaError(Exception):
 class ConfigError(AtaError):
     """A mission file, key file or option is wrong; the message names where and what.
 
-    ``key_path`` is the dotted path of the offending key (``"vehicle.max_speed_m_s"``) and
-    ``value`` the value found there, so the user can fix the file without reading code.
+    ``key_path`` is the dotted path of the offending key (``"vehicle.max_speed_m_s"``) or the
+    file, and ``value`` the value found there, so the user can fix it without reading code.
     """
 
-    def __init__(self, key_path: str, value: object, problem: str) -> None:
+    def __init__(self, key_path: str, problem: str, value: object = _NO_VALUE) -> None:
         self.key_path = key_path
-        self.value = value
         self.problem = problem
-        super().__init__(f"{key_path}: {problem} (got {value!r})")
+        self.value = None if value is _NO_VALUE else value
+        shown = "" if value is _NO_VALUE else f" (got {value!r})"
+        super().__init__(f"{key_path}: {problem}{shown}")
 
 
 class LinkError(AtaError):
