@@ -1,0 +1,131 @@
+"""Values that cross the core's boundary: what the machine observes and what it emits.
+
+Frames: the core works in a local East-North-Up plane, metres, with headings measured
+counter-clockwise from east (the mathematical convention, so ``cos/sin`` give x/y). Only
+``ata_companion.link.translate`` knows MAVLink's NED, degE7, mm and centidegrees.
+
+Time is always an argument (``t_s``, ``now_s``): common GPS time in seconds. The core never
+reads a clock, so the same machine runs under SITL speed-up, in a lockstep harness and in flight.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True, slots=True)
+class OwnState:
+    """The aircraft's own navigation solution (GPS position, heading, ground speed)."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    heading_rad: float
+    speed_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Contact:
+    """One radar contact, relative to the observing aircraft in the ENU plane."""
+
+    dx_m: float
+    dy_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Contacts:
+    """One radar scan: every contact seen at ``t_s`` (possibly none)."""
+
+    t_s: float
+    contacts: tuple[Contact, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoint:
+    """Guidance output: forward speed and yaw rate, already inside the aircraft's limits."""
+
+    t_s: float
+    speed_m_s: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class PhaseChanged:
+    """Every phase change of the machine, with the reason, in common time."""
+
+    t_s: float
+    iteration: int
+    old: str
+    new: str
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """The tentative decision at the end of a curve's measuring window (Step 3).
+
+    ``subtask_id`` is ``None`` for the null subtask; ``abstained`` means the aircraft was not
+    sure (an n estimate that was unstable, a position within the noise margin of a boundary,
+    a neighbour not seen) and takes no part in this curve's allocation, which Step 4 turns
+    into a common retry.
+    """
+
+    t_s: float
+    iteration: int
+    abstained: bool
+    reason: str
+    n_estimate: int | None = None
+    n_estimate_raw: float | None = None
+    index_on_curve: int | None = None
+    subtask_id: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class CheckResult:
+    """The outcome of the equal-distance check (Step 4) as this aircraft sees it."""
+
+    t_s: float
+    iteration: int
+    established: bool
+    counter: int
+    reason: str
+
+
+@dataclass(frozen=True, slots=True)
+class Assigned:
+    """The final, committed subtask (``None`` = the null subtask: loiter clear of the others)."""
+
+    t_s: float
+    iteration: int
+    subtask_id: str | None
+    rank: int
+    members: int
+
+
+@dataclass(frozen=True, slots=True)
+class Failed:
+    """The common "cannot allocate" outcome: every aircraft reaches it for the same reason."""
+
+    t_s: float
+    iteration: int
+    reason: str
+
+
+Output = Setpoint | PhaseChanged | Decision | CheckResult | Assigned | Failed
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """A Dubins configuration ``q = (x, y, heading)``."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class Trace:
+    """Optional diagnostics the harnesses plot (gap errors per curve); never needed to fly."""
+
+    t_s: float
+    values: dict[str, float] = field(default_factory=dict)

@@ -1,0 +1,62 @@
+# The paper's reference scenario (Section IV), scaled so a lockstep run takes seconds:
+# an unknown number of small fixed-wing aircraft scattered over the mouth of Monterey Bay
+# split over four closed surveillance trajectories along the coast and the bay entrance,
+# taking 3/8, 1/4, 1/4 and 1/8 of the fleet (12/8/8/4 of 32 aircraft).
+#
+# Airframe: a 2-3 m span electric survey plane (Skywalker X8 class): stall margin at 14 m/s,
+# cruise 18 m/s, dash 28 m/s, yaw rate 0.3 rad/s (a 40 degree bank at 27 m/s), so the
+# minimum turn radius v_max / w_max is 93 m; planned curves keep 1.2x that.
+# Radar: a small FMCW detect-and-avoid radar with a 150 m range for a 2 m aircraft,
+# 3 m range noise; GPS 1.5 m (single-band GNSS).
+name: monterey_bay
+origin: {lat_deg: 36.80, lon_deg: -121.90, alt_m: 0.0}
+
+area:
+  # Bay entrance, local East-North metres from the origin (latlon_deg: [[lat, lon], ...] also works).
+  enu_m: [[-1300, -1000], [1100, -1000], [1300, -750], [1300, 1000], [-1300, 1000]]
+
+vehicle:
+  frame: plane
+  min_speed_m_s: 14.0
+  cruise_speed_m_s: 18.0
+  max_speed_m_s: 28.0
+  max_yaw_rate_deg_s: 17.2
+  speed_up_factor: 1.5
+
+radar:
+  range_m: 150.0
+  sigma_m: 3.0
+gps:
+  sigma_m: 1.5
+
+ata:
+  direction: ccw
+  min_spacing_m: 50.0
+  shrink: geometric
+
+subtasks:
+  - id: north_coast          # top curve (Santa Cruz side)
+    fraction: 1/4
+    priority: 2
+    racetrack: {center_m: [0, 700], length_m: 900, radius_m: 140, heading_deg: 0}
+  - id: bay_entrance_west    # middle left
+    fraction: 1/4
+    priority: 3
+    racetrack: {center_m: [-850, 0], length_m: 500, radius_m: 140, heading_deg: 90}
+  - id: moss_landing_coast   # middle right, the largest share
+    fraction: 3/8
+    priority: 1
+    racetrack: {center_m: [800, 0], length_m: 700, radius_m: 170, heading_deg: 90}
+  - id: monterey_harbor      # bottom curve
+    fraction: 1/8
+    priority: 4
+    racetrack: {center_m: [0, -680], length_m: 500, radius_m: 130, heading_deg: 0}
+
+simulation:
+  # Only the simulators read this block: where aircraft start and how noisy the world is.
+  altitude_m: 120.0
+  altitude_layer_m: 5.0
+  scatter: {enu_m: [[-1200, -900], [1000, -900], [1200, -700], [1200, 900], [-1200, 900]]}
+  noise: false                # true: the sensor model above plus radar misses (as in the sweep)
+  radar_rate_hz: 10.0
+  telemetry_rate_hz: 10.0
