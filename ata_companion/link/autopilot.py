@@ -1,0 +1,204 @@
+"""What differs between autopilots, as data and a few small functions.
+
+A profile is picked from the autopilot's HEARTBEAT (``autopilot`` and ``type`` fields). It
+says which mode hands control to the companion (ArduPilot GUIDED, PX4 OFFBOARD), which mode
+to hand back on exit (LOITER / HOLD), how long the autopilot waits for setpoints before its
+own failsafe acts, and how a (speed, yaw rate) setpoint is spelled for that airframe:
+
+- ArduCopter and PX4 multicopters take a body-frame velocity and yaw rate
+  (SET_POSITION_TARGET_LOCAL_NED, MAV_FRAME_BODY_NED, type_mask 1479).
+- ArduPlane takes no velocity setpoints in GUIDED; it takes MAV_CMD_GUIDED_CHANGE_SPEED and
+  MAV_CMD_GUIDED_CHANGE_HEADING (COMMAND_INT only: sent as COMMAND_LONG they are acknowledged
+  but not executed). The yaw rate becomes a heading a short look-ahead away plus the lateral
+  acceleration that turns at that rate.
+- PX4 fixed-wing is not supported: its OFFBOARD mode takes no velocity or rate setpoint we
+  could map a Dubins command onto without an attitude controller of our own.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from ata_companion.core.types import Setpoint
+from ata_companion.link import translate
+from ata_companion.link.codec import AUTOPILOT_COMPONENT_ID, MAVLinkMessage, mavlink
+
+__all__ = [
+    "ARDUCOPTER",
+    "ARDUPLANE",
+    "PX4_MULTICOPTER",
+    "AutopilotProfile",
+    "detect_profile",
+    "setpoint_messages",
+]
+
+BODY_VELOCITY_YAW_RATE_MASK = 1479
+"""type_mask: ignore position (bits 0-2), acceleration (6-8) and yaw (10); use vx, vy, vz, yaw rate."""
+
+ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+CUSTOM_MODE_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+#: How far ahead ArduPlane's heading target is put, turning a yaw rate into a heading.
+PLANE_HEADING_LOOKAHEAD_S = 2.0
+#: The smallest lateral acceleration allowed to ArduPlane, so it still corrects small errors.
+PLANE_MIN_LATERAL_ACCEL_M_S2 = 0.5
+
+_COPTER_MODES = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
+                 9: "LAND", 16: "POSHOLD", 17: "BRAKE", 20: "GUIDED_NOGPS", 21: "SMART_RTL"}
+_PLANE_MODES = {0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 5: "FBWA", 6: "FBWB", 7: "CRUISE",
+                10: "AUTO", 11: "RTL", 12: "LOITER", 13: "TAKEOFF", 15: "GUIDED", 17: "QSTABILIZE",
+                18: "QHOVER", 19: "QLOITER", 20: "QLAND", 21: "QRTL"}
+_PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
+                   7: "STABILIZED", 8: "RATTITUDE"}
+_PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND",
+                       8: "FOLLOW_TARGET", 9: "PRECLAND"}
+
+
+def px4_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
+    """PX4 packs its mode into HEARTBEAT.custom_mode: main mode in bits 16-23, sub mode 24-31."""
+    return (main_mode << 16) | (sub_mode << 24)
+
+
+@dataclass(frozen=True, slots=True)
+class AutopilotProfile:
+    """One autopilot family and airframe class (see the module docstring)."""
+
+    name: str
+    firmware: str  # "ardupilot" or "px4"
+    fixed_wing: bool
+    guided_mode: int  # HEARTBEAT.custom_mode that hands control to the companion
+    safe_mode: int  # custom_mode handed back on exit
+    setpoint_timeout_s: float  # the autopilot's own default: GUID_TIMEOUT / COM_OF_LOSS_T
+    stream_before_switch: bool  # PX4: OFFBOARD is refused without a setpoint stream first
+    setpoint_kind: str  # "body_velocity" or "speed_heading"
+    can_take_off: bool
+    mode_names: Mapping[int, str] = field(default_factory=dict)
+
+    def in_guided(self, custom_mode: int) -> bool:
+        if self.firmware == "px4":
+            return (custom_mode >> 16) & 0xFF == (self.guided_mode >> 16) & 0xFF
+        return custom_mode == self.guided_mode
+
+    def mode_name(self, custom_mode: int) -> str:
+        if self.firmware == "px4":
+            main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+            name = _PX4_MAIN_MODES.get(main, f"MODE_{main}")
+            if main == 4:
+                name += "_" + _PX4_AUTO_SUB_MODES.get(sub, str(sub))
+            return name
+        return self.mode_names.get(custom_mode, f"MODE_{custom_mode}")
+
+    def set_mode_params(self, custom_mode: int) -> tuple[float, float, float]:
+        """param1..3 of MAV_CMD_DO_SET_MODE for ``custom_mode``."""
+        if self.firmware == "px4":
+            return float(CUSTOM_MODE_FLAG), float((custom_mode >> 16) & 0xFF), float((custom_mode >> 24) & 0xFF)
+        return float(CUSTOM_MODE_FLAG), float(custom_mode), 0.0
+
+
+ARDUCOPTER = AutopilotProfile(
+    name="arducopter", firmware="ardupilot", fixed_wing=False, guided_mode=4, safe_mode=5,
+    setpoint_timeout_s=3.0, stream_before_switch=False, setpoint_kind="body_velocity",
+    can_take_off=True, mode_names=_COPTER_MODES,
+)
+ARDUPLANE = AutopilotProfile(
+    name="arduplane", firmware="ardupilot", fixed_wing=True, guided_mode=15, safe_mode=12,
+    setpoint_timeout_s=3.0, stream_before_switch=False, setpoint_kind="speed_heading",
+    can_take_off=False, mode_names=_PLANE_MODES,
+)
+PX4_MULTICOPTER = AutopilotProfile(
+    name="px4-multicopter", firmware="px4", fixed_wing=False, guided_mode=px4_custom_mode(6),
+    safe_mode=px4_custom_mode(4, 3), setpoint_timeout_s=1.0, stream_before_switch=True,
+    setpoint_kind="body_velocity", can_take_off=True,
+)
+
+_MULTIROTOR_TYPES = frozenset({
+    mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_TYPE_COAXIAL, mavlink.MAV_TYPE_HELICOPTER,
+    mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_TYPE_OCTOROTOR, mavlink.MAV_TYPE_TRICOPTER,
+    mavlink.MAV_TYPE_DODECAROTOR, mavlink.MAV_TYPE_DECAROTOR,
+})
+_PLANE_TYPES = frozenset({
+    mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_TYPE_VTOL_DUOROTOR,
+    mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_TYPE_VTOL_TILTROTOR,
+})
+
+
+def is_autopilot_heartbeat(msg: MAVLinkMessage) -> bool:
+    """A HEARTBEAT from a flight controller (not a GCS, camera or another companion)."""
+    return (
+        msg.get_type() == "HEARTBEAT"
+        and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+        and msg.type not in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
+    )
+
+
+def detect_profile(heartbeat: MAVLinkMessage) -> AutopilotProfile | None:
+    """The profile for an autopilot HEARTBEAT, or None if this airframe is not supported."""
+    if heartbeat.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        if heartbeat.type in _MULTIROTOR_TYPES:
+            return ARDUCOPTER
+        if heartbeat.type in _PLANE_TYPES:
+            return ARDUPLANE
+    elif heartbeat.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        if heartbeat.type in _MULTIROTOR_TYPES:
+            return PX4_MULTICOPTER
+    return None
+
+
+def set_mode_command(profile: AutopilotProfile, custom_mode: int) -> tuple[int, tuple[float, ...]]:
+    """(command, params) of the MAV_CMD_DO_SET_MODE that selects ``custom_mode``."""
+    return mavlink.MAV_CMD_DO_SET_MODE, profile.set_mode_params(custom_mode)
+
+
+def setpoint_messages(
+    profile: AutopilotProfile,
+    target_system: int,
+    setpoint: Setpoint,
+    *,
+    time_boot_ms: int,
+    heading_rad: float,
+    climb_m_s: float = 0.0,
+) -> list[MAVLinkMessage]:
+    """The messages that command ``setpoint`` (forward speed, ENU yaw rate) on this airframe."""
+    if profile.setpoint_kind == "body_velocity":
+        body = translate.body_velocity(setpoint.speed_m_s, setpoint.yaw_rate_rad_s, climb_m_s)
+        return [
+            mavlink.MAVLink_set_position_target_local_ned_message(
+                time_boot_ms & 0xFFFFFFFF, target_system, AUTOPILOT_COMPONENT_ID,
+                mavlink.MAV_FRAME_BODY_NED, BODY_VELOCITY_YAW_RATE_MASK,
+                0.0, 0.0, 0.0, body.vx_m_s, body.vy_m_s, body.vz_m_s,
+                0.0, 0.0, 0.0, 0.0, body.yaw_rate_ned_rad_s,
+            )
+        ]
+    if profile.setpoint_kind == "speed_heading":
+        target_heading_rad = heading_rad + setpoint.yaw_rate_rad_s * PLANE_HEADING_LOOKAHEAD_S
+        lateral_accel_m_s2 = max(
+            abs(setpoint.speed_m_s * setpoint.yaw_rate_rad_s), PLANE_MIN_LATERAL_ACCEL_M_S2
+        )
+        return [
+            _command_int(target_system, mavlink.MAV_CMD_GUIDED_CHANGE_SPEED,
+                         float(mavlink.SPEED_TYPE_AIRSPEED), setpoint.speed_m_s, 0.0),
+            _command_int(target_system, mavlink.MAV_CMD_GUIDED_CHANGE_HEADING,
+                         float(mavlink.HEADING_TYPE_COURSE_OVER_GROUND),
+                         translate.compass_deg_from_enu_heading(target_heading_rad),
+                         lateral_accel_m_s2),
+        ]
+    raise ValueError(f"unknown setpoint kind {profile.setpoint_kind!r}")
+
+
+def hold_setpoint(profile: AutopilotProfile, t_s: float) -> Setpoint | None:
+    """What to stream while the machine has not spoken yet: stand still (multicopters only).
+
+    A fixed-wing aircraft in GUIDED already circles its guided point; it gets nothing.
+    """
+    if profile.fixed_wing:
+        return None
+    return Setpoint(t_s=t_s, speed_m_s=0.0, yaw_rate_rad_s=0.0)
+
+
+def _command_int(target_system: int, command: int, p1: float, p2: float, p3: float) -> MAVLinkMessage:
+    return mavlink.MAVLink_command_int_message(
+        target_system, AUTOPILOT_COMPONENT_ID, mavlink.MAV_FRAME_GLOBAL, command, 0, 0,
+        p1, p2, p3, 0.0, 0, 0, math.nan,
+    )

@@ -1,0 +1,121 @@
+"""Autopilot boot milliseconds -> common GPS time, from SYSTEM_TIME.
+
+The fleet agrees on time only through GPS, and the machine runs on that time alone. Every
+autopilot message carries ``time_boot_ms`` on the autopilot's clock; SYSTEM_TIME pairs that
+clock with GPS (Unix) time, so one offset maps every message, telemetry and radar alike, to
+GPS time. Because the offset is measured on the autopilot's clock, a simulator running at any
+speed-up maps exactly like a real aircraft: wall time never enters.
+
+``time_unix_usec`` is 0 until the autopilot's GPS has time; the map is not ready until then.
+A ``time_boot_ms`` that jumps back by more than ``reboot_tolerance_ms`` means the autopilot
+rebooted: the old offset is void until the next SYSTEM_TIME.
+"""
+
+from __future__ import annotations
+
+#: GPS time before this (2015-01-01) is an RTC that was never set, not a GPS fix.
+EARLIEST_PLAUSIBLE_UNIX_S = 1_420_070_400.0
+
+
+class TimeMap:
+    """One aircraft's boot-clock to GPS-time map, and its autopilot "now".
+
+    Small SYSTEM_TIME jitter (the two clocks are sampled a few ms apart) is smoothed; a step
+    larger than ``step_threshold_s`` is taken at once. ``now_s`` never goes backwards, since
+    the machine's windows assume monotonic time.
+    """
+
+    def __init__(
+        self,
+        *,
+        reboot_tolerance_ms: int = 2_000,
+        step_threshold_s: float = 0.5,
+        smoothing: float = 0.2,
+    ) -> None:
+        self._reboot_tolerance_ms = reboot_tolerance_ms
+        self._step_threshold_s = step_threshold_s
+        self._smoothing = smoothing
+        self._offset_s: float | None = None
+        self._latest_boot_ms: int | None = None
+        self._last_now_s: float | None = None
+        self.reboots = 0
+
+    @property
+    def ready(self) -> bool:
+        return self._offset_s is not None
+
+    @property
+    def offset_s(self) -> float | None:
+        return self._offset_s
+
+    @property
+    def latest_boot_ms(self) -> int | None:
+        return self._latest_boot_ms
+
+    def on_boot_ms(self, time_boot_ms: int) -> bool:
+        """Note a message's boot time; returns True if it advanced the autopilot clock."""
+        latest = self._latest_boot_ms
+        if latest is not None and time_boot_ms < latest - self._reboot_tolerance_ms:
+            self.reboots += 1
+            self._offset_s = None
+            self._last_now_s = None
+            self._latest_boot_ms = time_boot_ms
+            return True
+        if latest is None or time_boot_ms > latest:
+            self._latest_boot_ms = time_boot_ms
+            return True
+        return False
+
+    def on_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
+        self.on_boot_ms(time_boot_ms)
+        unix_s = time_unix_usec * 1e-6
+        if unix_s < EARLIEST_PLAUSIBLE_UNIX_S:
+            return
+        measured = unix_s - time_boot_ms * 1e-3
+        if self._offset_s is None or abs(measured - self._offset_s) > self._step_threshold_s:
+            self._offset_s = measured
+        else:
+            self._offset_s += self._smoothing * (measured - self._offset_s)
+
+    def to_gps_s(self, time_boot_ms: int) -> float | None:
+        """GPS time of a message stamped ``time_boot_ms``; None until the map is ready."""
+        if self._offset_s is None:
+            return None
+        return time_boot_ms * 1e-3 + self._offset_s
+
+    @property
+    def now_s(self) -> float | None:
+        """The autopilot's latest known time in GPS seconds (monotonic), or None."""
+        if self._offset_s is None or self._latest_boot_ms is None:
+            return None
+        now_s = self._latest_boot_ms * 1e-3 + self._offset_s
+        if self._last_now_s is not None and now_s < self._last_now_s:
+            now_s = self._last_now_s
+        self._last_now_s = now_s
+        return now_s
+
+
+class Pacer:
+    """Decides when a periodic action is due, on autopilot time.
+
+    Ticks are driven by arriving telemetry, so the period holds in simulated time at any
+    speed-up. After a gap (link loss) it restarts from the present instead of bursting.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        if period_s <= 0.0:
+            raise ValueError("period_s must be positive")
+        self.period_s = period_s
+        self._next_s: float | None = None
+
+    def due(self, now_s: float) -> bool:
+        if self._next_s is None or now_s >= self._next_s:
+            if self._next_s is None or now_s - self._next_s > self.period_s:
+                self._next_s = now_s + self.period_s
+            else:
+                self._next_s += self.period_s
+            return True
+        return False
+
+    def reset(self) -> None:
+        self._next_s = None

@@ -1,0 +1,156 @@
+"""The one place that knows MAVLink's units and frames.
+
+MAVLink speaks degE7, millimetres, centimetres per second, centidegrees and NED (north, east,
+down; headings clockwise from north). The core speaks local ENU metres around the mission
+origin with headings counter-clockwise from east. Every conversion between the two lives
+here, so a sign error has exactly one place to hide.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pymap3d
+
+from ata_companion.core.types import Contact, OwnState
+
+__all__ = [
+    "BodyVelocity",
+    "LocalFrame",
+    "body_velocity",
+    "compass_deg_from_enu_heading",
+    "contact_from_ned",
+    "enu_heading_from_compass_rad",
+    "global_position_fields",
+    "own_state_from_global_position",
+]
+
+#: GLOBAL_POSITION_INT.hdg when the autopilot does not know its heading.
+UNKNOWN_HEADING_CDEG = 65535
+#: Below this ground speed the velocity vector says nothing about the heading.
+MIN_SPEED_FOR_COURSE_M_S = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class LocalFrame:
+    """The mission's local ENU plane, tangent at its origin (WGS84 via pymap3d)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+    def to_enu_m(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m)
+        return float(e), float(n), float(u)
+
+    def to_geodetic(self, x_m: float, y_m: float, up_m: float) -> tuple[float, float, float]:
+        lat, lon, alt = pymap3d.enu2geodetic(x_m, y_m, up_m, self.lat_deg, self.lon_deg, self.alt_m)
+        return float(lat), float(lon), float(alt)
+
+
+def enu_heading_from_compass_rad(compass_rad: float) -> float:
+    """Clockwise-from-north (NED yaw, compass) -> counter-clockwise-from-east, in (-pi, pi]."""
+    return _wrap_pi(math.pi / 2.0 - compass_rad)
+
+
+def compass_deg_from_enu_heading(heading_rad: float) -> float:
+    """ENU heading -> compass degrees in [0, 360)."""
+    return math.degrees(math.pi / 2.0 - heading_rad) % 360.0
+
+
+def own_state_from_global_position(
+    msg: object, t_s: float, frame: LocalFrame, yaw_ned_rad: float | None = None
+) -> OwnState | None:
+    """GLOBAL_POSITION_INT -> OwnState in the mission frame.
+
+    The heading is the autopilot's (``hdg``); failing that ATTITUDE's yaw; failing that the
+    course over ground when moving. None when none of them is known.
+    """
+    lat_deg = msg.lat * 1e-7  # type: ignore[attr-defined]
+    lon_deg = msg.lon * 1e-7  # type: ignore[attr-defined]
+    alt_m = msg.alt * 1e-3  # type: ignore[attr-defined]
+    v_north_m_s = msg.vx * 1e-2  # type: ignore[attr-defined]
+    v_east_m_s = msg.vy * 1e-2  # type: ignore[attr-defined]
+    speed_m_s = math.hypot(v_north_m_s, v_east_m_s)
+    hdg_cdeg = msg.hdg  # type: ignore[attr-defined]
+    if hdg_cdeg != UNKNOWN_HEADING_CDEG:
+        heading_rad = enu_heading_from_compass_rad(math.radians(hdg_cdeg * 1e-2))
+    elif yaw_ned_rad is not None:
+        heading_rad = enu_heading_from_compass_rad(yaw_ned_rad)
+    elif speed_m_s >= MIN_SPEED_FOR_COURSE_M_S:
+        heading_rad = math.atan2(v_north_m_s, v_east_m_s)
+    else:
+        return None
+    x_m, y_m, _ = frame.to_enu_m(lat_deg, lon_deg, alt_m)
+    return OwnState(t_s=t_s, x_m=x_m, y_m=y_m, heading_rad=heading_rad, speed_m_s=speed_m_s)
+
+
+def relative_alt_m(msg: object) -> float:
+    """GLOBAL_POSITION_INT.relative_alt (mm above home) in metres."""
+    return msg.relative_alt * 1e-3  # type: ignore[attr-defined]
+
+
+def contact_from_ned(north_m: float, east_m: float) -> Contact | None:
+    """A radar track's NED offset -> an ENU contact; None for the "no obstacle" NaN."""
+    if not (math.isfinite(north_m) and math.isfinite(east_m)):
+        return None
+    return Contact(dx_m=float(east_m), dy_m=float(north_m))
+
+
+def ned_from_contact(contact: Contact) -> tuple[float, float]:
+    """ENU contact -> (north_m, east_m): what a radar puts in OBSTACLE_DISTANCE_3D.x/y."""
+    return contact.dy_m, contact.dx_m
+
+
+@dataclass(frozen=True, slots=True)
+class BodyVelocity:
+    """SET_POSITION_TARGET_LOCAL_NED fields in MAV_FRAME_BODY_NED: forward, right, down, yaw rate cw."""
+
+    vx_m_s: float
+    vy_m_s: float
+    vz_m_s: float
+    yaw_rate_ned_rad_s: float
+
+
+def body_velocity(speed_m_s: float, yaw_rate_enu_rad_s: float, climb_m_s: float = 0.0) -> BodyVelocity:
+    """Forward speed and ENU yaw rate (counter-clockwise positive) -> body-frame NED fields."""
+    return BodyVelocity(
+        vx_m_s=speed_m_s, vy_m_s=0.0, vz_m_s=-climb_m_s, yaw_rate_ned_rad_s=-yaw_rate_enu_rad_s
+    )
+
+
+def global_position_fields(
+    frame: LocalFrame,
+    x_m: float,
+    y_m: float,
+    up_m: float,
+    heading_rad: float,
+    speed_m_s: float,
+    relative_alt_m: float,
+) -> dict[str, int]:
+    """The integer fields of a GLOBAL_POSITION_INT for a pose in the mission frame.
+
+    The inverse of ``own_state_from_global_position``; used by test autopilots and anything
+    else that must speak like an autopilot.
+    """
+    lat_deg, lon_deg, alt_m = frame.to_geodetic(x_m, y_m, up_m)
+    v_east = speed_m_s * math.cos(heading_rad)
+    v_north = speed_m_s * math.sin(heading_rad)
+    return {
+        "lat": round(lat_deg * 1e7),
+        "lon": round(lon_deg * 1e7),
+        "alt": round(alt_m * 1e3),
+        "relative_alt": round(relative_alt_m * 1e3),
+        "vx": round(v_north * 1e2),
+        "vy": round(v_east * 1e2),
+        "vz": 0,
+        "hdg": round(compass_deg_from_enu_heading(heading_rad) * 1e2) % 36000,
+    }
+
+
+def _wrap_pi(angle_rad: float) -> float:
+    wrapped = math.fmod(angle_rad + math.pi, 2.0 * math.pi)
+    if wrapped <= 0.0:
+        wrapped += 2.0 * math.pi
+    return wrapped - math.pi
