@@ -18,6 +18,7 @@ Interface (all arrays have one entry per aircraft, length n)::
     fleet.step(dt_s, wind_m_s=(0.0, 0.0))        # exact arc integration over dt_s
     fleet.x_m, fleet.y_m, fleet.heading_rad, fleet.speed_m_s, fleet.yaw_rate_rad_s
     fleet.alive (bool mask), fleet.fail(i)       # a failed aircraft freezes and goes silent
+    fleet.grounded (bool mask), fleet.set_grounded(i, flag)  # parked: speed 0, does not move
 
     radar = Radar(range_m, range_sigma_m=0.0, bearing_sigma_rad=0.0, miss_probability=0.0,
                   false_tracks_per_scan=0.0, rng=None)
@@ -124,6 +125,7 @@ class FleetDynamics:
         self.commanded_yaw_rate_rad_s = np.zeros(n)
         self.commanded_lateral_speed_m_s = np.zeros(n)
         self.alive = np.ones(n, dtype=bool)
+        self.grounded = np.zeros(n, dtype=bool)
 
     @property
     def n(self) -> int:
@@ -156,6 +158,18 @@ class FleetDynamics:
         """Aircraft i stops existing for the world: it freezes and the radar no longer sees it."""
         self.alive[i] = False
 
+    def set_grounded(self, i: int, grounded: bool) -> None:
+        """Park aircraft i on the ground (it stays put at speed 0, even a fixed wing) or release it.
+
+        A released aircraft accelerates from rest through its speed lag (or at once without one),
+        never below ``min_speed_m_s``: the launch itself is not modelled.
+        """
+        self.grounded[i] = grounded
+        if grounded:
+            self.speed_m_s[i] = 0.0
+            self.yaw_rate_rad_s[i] = 0.0
+            self.lateral_speed_m_s[i] = 0.0
+
     def step(self, dt_s: float, wind_m_s: Sequence[float] | np.ndarray = (0.0, 0.0)) -> None:
         """Advance every live aircraft by ``dt_s`` seconds of simulated time."""
         if dt_s < 0.0:
@@ -163,9 +177,11 @@ class FleetDynamics:
         if dt_s == 0.0:
             return
         p = self.params
-        live = self.alive
+        live = self.alive & ~self.grounded
         self.speed_m_s = np.where(
-            live, _relax(self.speed_m_s, self.commanded_speed_m_s, dt_s, p.speed_lag_s), self.speed_m_s
+            live,
+            np.maximum(_relax(self.speed_m_s, self.commanded_speed_m_s, dt_s, p.speed_lag_s), p.min_speed_m_s),
+            np.where(self.grounded, 0.0, self.speed_m_s),
         )
         self.yaw_rate_rad_s = np.where(
             live,
@@ -200,7 +216,7 @@ class FleetDynamics:
         c, s = np.cos(self.heading_rad), np.sin(self.heading_rad)
         ve = self.speed_m_s * c - self.lateral_speed_m_s * s + wind[..., 0]
         vn = self.speed_m_s * s + self.lateral_speed_m_s * c + wind[..., 1]
-        live = self.alive
+        live = self.alive & ~self.grounded
         return np.where(live, ve, 0.0), np.where(live, vn, 0.0)
 
 

@@ -244,3 +244,14 @@ def test_params_validation() -> None:
         AirframeParams(20.0, 10.0, 0.3)
     with pytest.raises(ValueError):
         AirframeParams(0.0, 10.0, 0.0)
+
+
+def test_grounded_aircraft_stay_put_and_relaunch_above_stall() -> None:
+    fleet = FleetDynamics([0.0], [0.0], [0.0], 18.0, PLANE)
+    fleet.set_grounded(0, True)
+    fleet.step(5.0)
+    assert (fleet.x_m[0], fleet.speed_m_s[0]) == (0.0, 0.0)
+    fleet.set_grounded(0, False)
+    fleet.command(18.0, 0.0)
+    fleet.step(1.0)
+    assert fleet.speed_m_s[0] == 18.0 and fleet.x_m[0] == pytest.approx(18.0)

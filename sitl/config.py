@@ -1,0 +1,217 @@
+"""What the simulator reads from a mission file, validated, with errors naming the YAML key path.
+
+The simulator deliberately has its own small parser instead of the agent's: the two programs
+share the file format, not code, so a misreading on one side cannot hide the same misreading
+on the other. Only the keys the world needs are read; everything else is the agent's business.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pymap3d
+import yaml
+
+FRAMES = ("plane", "copter")
+
+
+class SitlConfigError(ValueError):
+    """A mission file the simulator cannot use; the message names the key path and value."""
+
+
+@dataclass(frozen=True, slots=True)
+class Origin:
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class SitlMission:
+    """The mission as the world sees it: metres in the mission's local ENU frame."""
+
+    name: str
+    origin: Origin
+    area_enu_m: tuple[tuple[float, float], ...]
+    scatter_enu_m: tuple[tuple[float, float], ...]
+    frame: str
+    min_speed_m_s: float
+    cruise_speed_m_s: float
+    max_speed_m_s: float
+    max_yaw_rate_rad_s: float
+    radar_range_m: float
+    radar_sigma_m: float
+    gps_sigma_m: float
+    altitude_m: float
+    altitude_layer_m: float
+    noise: bool
+    radar_rate_hz: float
+    telemetry_rate_hz: float
+    radar_miss_probability: float
+    min_separation_m: float
+
+    @property
+    def fixed_wing(self) -> bool:
+        return self.frame == "plane"
+
+
+def load_mission(path: str | Path) -> SitlMission:
+    """Read and validate a mission file; raise SitlConfigError with the key path on any problem."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SitlConfigError(f"{path}: cannot read mission file ({exc.strerror})") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise SitlConfigError(f"{path}: not valid YAML ({exc})") from None
+    return parse_mission(raw, source=str(path))
+
+
+def parse_mission(raw: Any, source: str = "<mission>") -> SitlMission:
+    reader = _Reader(source)
+    if not isinstance(raw, dict):
+        raise SitlConfigError(f"{source}: the top level must be a mapping")
+    origin_raw = reader.mapping(raw, "origin")
+    origin = Origin(
+        lat_deg=reader.number(origin_raw, "origin.lat_deg", lo=-90.0, hi=90.0),
+        lon_deg=reader.number(origin_raw, "origin.lon_deg", lo=-180.0, hi=180.0),
+        alt_m=reader.number(origin_raw, "origin.alt_m", default=0.0),
+    )
+    area = reader.polygon(reader.mapping(raw, "area"), "area", origin)
+    sim = reader.mapping(raw, "simulation", default={})
+    if "scatter" in sim:
+        scatter_area = reader.polygon(reader.mapping(sim, "simulation.scatter"), "simulation.scatter", origin)
+    else:
+        scatter_area = area
+    vehicle = reader.mapping(raw, "vehicle")
+    frame = reader.choice(vehicle, "vehicle.frame", FRAMES)
+    min_speed = reader.number(vehicle, "vehicle.min_speed_m_s", lo=0.0)
+    cruise = reader.number(vehicle, "vehicle.cruise_speed_m_s", lo=0.0)
+    max_speed = reader.number(vehicle, "vehicle.max_speed_m_s", lo=0.0, strict_lo=True)
+    if not min_speed <= cruise <= max_speed:
+        raise SitlConfigError(
+            f"{source}: vehicle: need min_speed_m_s <= cruise_speed_m_s <= max_speed_m_s, "
+            f"got {min_speed}, {cruise}, {max_speed}"
+        )
+    if frame == "plane" and min_speed <= 0.0:
+        raise SitlConfigError(f"{source}: vehicle.min_speed_m_s: a plane needs a positive stall margin, got {min_speed}")
+    yaw_rate_deg_s = reader.number(vehicle, "vehicle.max_yaw_rate_deg_s", lo=0.0, strict_lo=True)
+    radar = reader.mapping(raw, "radar")
+    gps = reader.mapping(raw, "gps", default={})
+    noise = reader.boolean(sim, "simulation.noise", default=False)
+    return SitlMission(
+        name=str(raw.get("name", Path(source).stem)),
+        origin=origin,
+        area_enu_m=area,
+        scatter_enu_m=scatter_area,
+        frame=frame,
+        min_speed_m_s=min_speed,
+        cruise_speed_m_s=cruise,
+        max_speed_m_s=max_speed,
+        max_yaw_rate_rad_s=math.radians(yaw_rate_deg_s),
+        radar_range_m=reader.number(radar, "radar.range_m", lo=0.0, strict_lo=True),
+        radar_sigma_m=reader.number(radar, "radar.sigma_m", lo=0.0, default=0.0),
+        gps_sigma_m=reader.number(gps, "gps.sigma_m", lo=0.0, default=0.0),
+        altitude_m=reader.number(sim, "simulation.altitude_m", lo=0.0, default=50.0),
+        altitude_layer_m=reader.number(sim, "simulation.altitude_layer_m", lo=0.0, default=0.0),
+        noise=noise,
+        radar_rate_hz=reader.number(sim, "simulation.radar_rate_hz", lo=0.0, strict_lo=True, default=10.0),
+        telemetry_rate_hz=reader.number(sim, "simulation.telemetry_rate_hz", lo=0.0, strict_lo=True, default=10.0),
+        radar_miss_probability=reader.number(
+            sim, "simulation.radar_miss_probability", lo=0.0, hi=1.0, default=0.05 if noise else 0.0
+        ),
+        min_separation_m=reader.number(sim, "simulation.min_separation_m", lo=0.0, default=0.0),
+    )
+
+
+class _Reader:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, problem: str) -> SitlConfigError:
+        return SitlConfigError(f"{self.source}: {key}: {problem}")
+
+    def mapping(self, parent: dict, key: str, default: dict | None = None) -> dict:
+        leaf = key.rsplit(".", 1)[-1]
+        if leaf not in parent or parent[leaf] is None:
+            if default is not None:
+                return default
+            raise self.fail(key, "missing")
+        value = parent[leaf]
+        if not isinstance(value, dict):
+            raise self.fail(key, f"must be a mapping, got {value!r}")
+        return value
+
+    def number(
+        self,
+        parent: dict,
+        key: str,
+        lo: float | None = None,
+        hi: float | None = None,
+        strict_lo: bool = False,
+        default: float | None = None,
+    ) -> float:
+        leaf = key.rsplit(".", 1)[-1]
+        if leaf not in parent:
+            if default is not None:
+                return default
+            raise self.fail(key, "missing")
+        value = parent[leaf]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.fail(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if lo is not None and (value < lo or (strict_lo and value == lo)):
+            raise self.fail(key, f"must be {'>' if strict_lo else '>='} {lo}, got {value}")
+        if hi is not None and value > hi:
+            raise self.fail(key, f"must be <= {hi}, got {value}")
+        return value
+
+    def boolean(self, parent: dict, key: str, default: bool) -> bool:
+        leaf = key.rsplit(".", 1)[-1]
+        value = parent.get(leaf, default)
+        if not isinstance(value, bool):
+            raise self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
+    def choice(self, parent: dict, key: str, options: tuple[str, ...]) -> str:
+        leaf = key.rsplit(".", 1)[-1]
+        value = parent.get(leaf)
+        if value not in options:
+            raise self.fail(key, f"must be one of {', '.join(options)}, got {value!r}")
+        return value
+
+    def polygon(self, parent: dict, key: str, origin: Origin) -> tuple[tuple[float, float], ...]:
+        if ("enu_m" in parent) == ("latlon_deg" in parent):
+            raise self.fail(key, "give exactly one of enu_m or latlon_deg")
+        sub = "enu_m" if "enu_m" in parent else "latlon_deg"
+        points = parent[sub]
+        path = f"{key}.{sub}"
+        if not isinstance(points, list) or len(points) < 3:
+            raise self.fail(path, f"must be a list of at least 3 points, got {points!r}")
+        pairs = []
+        for k, point in enumerate(points):
+            if (
+                not isinstance(point, list)
+                or len(point) != 2
+                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in point)
+            ):
+                raise self.fail(f"{path}[{k}]", f"must be a pair of numbers, got {point!r}")
+            pairs.append((float(point[0]), float(point[1])))
+        if sub == "latlon_deg":
+            lat = np.array([p[0] for p in pairs])
+            lon = np.array([p[1] for p in pairs])
+            if np.any(np.abs(lat) > 90) or np.any(np.abs(lon) > 180):
+                raise self.fail(path, "latitude must be in [-90, 90] and longitude in [-180, 180]")
+            east, north, _ = pymap3d.geodetic2enu(lat, lon, origin.alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m)
+            pairs = [(float(e), float(n)) for e, n in zip(np.atleast_1d(east), np.atleast_1d(north))]
+        area2 = 0.0
+        for (ax, ay), (bx, by) in zip(pairs, pairs[1:] + pairs[:1]):
+            area2 += ax * by - bx * ay
+        if abs(area2) < 1e-6:
+            raise self.fail(path, "polygon has zero area")
+        return tuple(pairs)
