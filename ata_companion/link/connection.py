@@ -1,0 +1,126 @@
+"""One MAVLink peer over one transport: read, dispatch, send, and commands with retry.
+
+The reader is the only consumer of the transport; COMMAND_ACKs are routed to whoever waits
+for them, everything else to one handler. A handler that raises is logged (once per message
+type) and the loop goes on: a malformed or surprising message must never end a flight.
+Unknown message ids are logged once each, so a chatty peer does not flood the journal.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable, Sequence
+
+from ata_companion.errors import CommandRejected, LinkError
+from ata_companion.link.codec import Codec, MAVLinkMessage, mavlink
+from ata_companion.link.transport import Transport
+
+__all__ = ["MavConnection"]
+
+#: Results that mean "not now": the estimator is not ready, the vehicle is busy. Retry.
+RETRYABLE_RESULTS = frozenset({
+    mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    mavlink.MAV_RESULT_FAILED,
+    mavlink.MAV_RESULT_DENIED,
+})
+
+
+class MavConnection:
+    """A transport, a codec and the bookkeeping around them."""
+
+    def __init__(self, transport: Transport, codec: Codec, log: logging.LoggerAdapter | logging.Logger) -> None:
+        self.transport = transport
+        self.codec = codec
+        self._log = log
+        self._ack_waiters: dict[tuple[int, int], asyncio.Future[MAVLinkMessage]] = {}
+        self._logged_unknown: set[str] = set()
+        self._logged_handler_errors: set[str] = set()
+        self.received = 0
+
+    def send(self, message: MAVLinkMessage) -> None:
+        self.transport.send(self.codec.encode(message))
+
+    async def run(self, handler: Callable[[MAVLinkMessage], None]) -> None:
+        """Read until the transport closes (then raise ``LinkError``)."""
+        while True:
+            data = await self.transport.recv()
+            for message in self.codec.decode(data):
+                self.received += 1
+                self._dispatch(message, handler)
+
+    def _dispatch(self, message: MAVLinkMessage, handler: Callable[[MAVLinkMessage], None]) -> None:
+        kind = message.get_type()
+        if kind.startswith("UNKNOWN_"):
+            if kind not in self._logged_unknown:
+                self._logged_unknown.add(kind)
+                self._log.info("ignoring message %s, not in the dialect (logged once)", kind)
+            return
+        if kind == "COMMAND_ACK":
+            waiter = self._ack_waiters.get((message.get_srcSystem(), message.command))
+            if waiter is not None and not waiter.done():
+                if message.result != mavlink.MAV_RESULT_IN_PROGRESS:
+                    waiter.set_result(message)
+        try:
+            handler(message)
+        except Exception:
+            if kind not in self._logged_handler_errors:
+                self._logged_handler_errors.add(kind)
+                self._log.exception("handling %s failed (logged once per type); carrying on", kind)
+
+    async def command_long(
+        self,
+        target_system: int,
+        command: int,
+        params: Sequence[float] = (),
+        *,
+        target_component: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
+        ack_timeout_s: float = 1.0,
+        attempts: int = 5,
+        retry_rejected_for_s: float = 0.0,
+    ) -> MAVLinkMessage:
+        """Send a COMMAND_LONG until it is acknowledged; return the accepting ACK.
+
+        A lost frame or ACK is resent (``confirmation`` counts up) up to ``attempts`` times.
+        A "not now" rejection is retried for ``retry_rejected_for_s`` seconds: GUIDED and
+        arming are refused until the autopilot's estimator is ready, which takes a while
+        after boot. Anything else raises ``CommandRejected``. Waits are wall-clock: they
+        guard against a lost frame, not against the autopilot's simulated time.
+        """
+        p = list(params) + [0.0] * (7 - len(params))
+        key = (target_system, command)
+        loop = asyncio.get_running_loop()
+        give_up_at = loop.time() + retry_rejected_for_s
+        confirmation = 0
+        lost = 0
+        last: MAVLinkMessage | None = None
+        while True:
+            waiter: asyncio.Future[MAVLinkMessage] = loop.create_future()
+            self._ack_waiters[key] = waiter
+            self.send(mavlink.MAVLink_command_long_message(
+                target_system, target_component, command, confirmation % 256, *p[:7]
+            ))
+            confirmation += 1
+            try:
+                ack = await asyncio.wait_for(waiter, ack_timeout_s)
+            except TimeoutError:
+                lost += 1
+                if lost >= attempts:
+                    raise CommandRejected(command, None, f"command {command} not acknowledged after {lost} tries") from None
+                continue
+            finally:
+                if self._ack_waiters.get(key) is waiter:
+                    del self._ack_waiters[key]
+            last = ack
+            if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                return ack
+            if ack.result in RETRYABLE_RESULTS and loop.time() < give_up_at:
+                await asyncio.sleep(min(ack_timeout_s, 0.5))
+                continue
+            raise CommandRejected(command, int(last.result), f"command {command} rejected with result {last.result}")
+
+    def close(self) -> None:
+        for waiter in self._ack_waiters.values():
+            if not waiter.done():
+                waiter.set_exception(LinkError("connection closed"))
+        self.transport.close()

@@ -1,0 +1,113 @@
+"""The radar port: scans of relative contacts, in GPS time.
+
+``RadarPort`` is what the agent consumes: an async iterator of ``Contacts``. The MAVLink
+implementation reads the radar's own stream (docs/wire.md): one datagram per scan, one
+OBSTACLE_DISTANCE_3D per track, all with the scan's ``time_boot_ms`` on the aircraft's boot
+clock, so a scan maps to GPS time through the same map as the telemetry. An empty scan is a
+single "no obstacle" message (id 65535, NaN offsets): the agent can tell "saw nothing" from
+"heard nothing".
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Callable, Iterable
+from typing import Protocol
+
+from ata_companion.core.types import Contact, Contacts
+from ata_companion.link import translate
+from ata_companion.link.codec import Codec, MAVLinkMessage, mavlink
+from ata_companion.link.timebase import TimeMap
+from ata_companion.link.transport import Transport
+
+__all__ = ["MavlinkRadar", "RadarPort", "ScanAssembler"]
+
+NO_OBSTACLE_ID = 65535
+
+
+class RadarPort(Protocol):
+    """Scans as they come; the iterator ends only when the port is closed."""
+
+    def __aiter__(self) -> AsyncIterator[Contacts]: ...
+
+
+class ScanAssembler:
+    """Groups OBSTACLE_DISTANCE_3D tracks into scans (sans-I/O).
+
+    A scan ends when the chunk (datagram) ends or the timestamp changes. Tracks from another
+    system, in an unsupported frame, or before the time map is ready are dropped and counted.
+    """
+
+    def __init__(self, time_map: TimeMap, system_id: Callable[[], int | None], log: logging.LoggerAdapter | logging.Logger) -> None:
+        self._time = time_map
+        self._system_id = system_id
+        self._log = log
+        self.scans = 0
+        self.unmapped_scans = 0
+        self.foreign = 0
+        self._logged_frames: set[int] = set()
+
+    def feed(self, messages: Iterable[MAVLinkMessage]) -> list[Contacts]:
+        scans: list[Contacts] = []
+        boot_ms: int | None = None
+        tracks: list[Contact] = []
+        for message in messages:
+            if message.get_type() != "OBSTACLE_DISTANCE_3D":
+                continue
+            own = self._system_id()
+            if own is not None and message.get_srcSystem() != own:
+                self.foreign += 1
+                continue
+            if boot_ms is not None and message.time_boot_ms != boot_ms:
+                self._close(boot_ms, tracks, scans)
+                tracks = []
+            boot_ms = int(message.time_boot_ms)
+            if message.obstacle_id == NO_OBSTACLE_ID:
+                continue
+            if message.frame != mavlink.MAV_FRAME_LOCAL_NED:
+                if message.frame not in self._logged_frames:
+                    self._logged_frames.add(message.frame)
+                    self._log.warning("radar track in frame %d ignored (only MAV_FRAME_LOCAL_NED)", message.frame)
+                continue
+            contact = translate.contact_from_ned(message.x, message.y)
+            if contact is not None:
+                tracks.append(contact)
+        if boot_ms is not None:
+            self._close(boot_ms, tracks, scans)
+        return scans
+
+    def _close(self, boot_ms: int, tracks: list[Contact], scans: list[Contacts]) -> None:
+        t_s = self._time.to_gps_s(boot_ms)
+        if t_s is None:
+            self.unmapped_scans += 1
+            return
+        self.scans += 1
+        scans.append(Contacts(t_s=t_s, contacts=tuple(tracks)))
+
+
+class MavlinkRadar:
+    """The SITL's (or a radar bridge's) OBSTACLE_DISTANCE_3D stream as a ``RadarPort``."""
+
+    def __init__(
+        self,
+        transport: Transport,
+        time_map: TimeMap,
+        system_id: Callable[[], int | None],
+        log: logging.LoggerAdapter | logging.Logger,
+    ) -> None:
+        self._transport = transport
+        self._codec = Codec()
+        self.assembler = ScanAssembler(time_map, system_id, log)
+
+    @property
+    def bad_frames(self) -> int:
+        return self._codec.bad_frames
+
+    async def __aiter__(self) -> AsyncIterator[Contacts]:
+        while True:
+            data = await self._transport.recv()
+            for scan in self.assembler.feed(self._codec.decode(data)):
+                yield scan
+
+    def close(self) -> None:
+        self._transport.close()
