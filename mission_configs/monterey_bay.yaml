@@ -35,6 +35,10 @@ ata:
   shrink: geometric
 
 subtasks:
+  - id: moss_landing_coast   # middle right, the largest share
+    fraction: 3/8
+    priority: 1
+    racetrack: {center_m: [800, 0], length_m: 700, radius_m: 170, heading_deg: 90}
   - id: north_coast          # top curve (Santa Cruz side)
     fraction: 1/4
     priority: 2
@@ -43,10 +47,6 @@ subtasks:
     fraction: 1/4
     priority: 3
     racetrack: {center_m: [-850, 0], length_m: 500, radius_m: 140, heading_deg: 90}
-  - id: moss_landing_coast   # middle right, the largest share
-    fraction: 3/8
-    priority: 1
-    racetrack: {center_m: [800, 0], length_m: 700, radius_m: 170, heading_deg: 90}
   - id: monterey_harbor      # bottom curve
     fraction: 1/8
     priority: 4

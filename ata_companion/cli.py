@@ -1,0 +1,72 @@
+"""``ata-companion``: the composition root.
+
+    ata-companion --sitl [--config FILE] [--vehicles N] ...   the laptop demo (whole fleet)
+    ata-companion simulate --config FILE [--vehicles N] ...  the in-process lockstep run
+    ata-companion campaign --config FILE ...                 a Monte-Carlo sweep of lockstep runs
+    ata-companion run --connect URL --radar URL ...          one aircraft, on its companion computer
+    ata-companion trigger --connect URL --config FILE        the one start broadcast
+
+User mistakes print one line naming what is wrong and exit 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ata_companion.errors import AtaError
+
+EXIT_USAGE = 2
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    if "--sitl" in args:
+        from ata_companion import sitl_demo
+
+        demo = argparse.ArgumentParser(prog="ata-companion --sitl", description=sitl_demo.__doc__.splitlines()[0])
+        sitl_demo.add_arguments(demo)
+        namespace = demo.parse_args([a for a in args if a != "--sitl"])
+        func = sitl_demo.run
+    else:
+        namespace = parser.parse_args(args)
+        func = getattr(namespace, "func", None)
+        if func is None:
+            parser.print_help()
+            return EXIT_USAGE
+    try:
+        return int(func(namespace) or 0)
+    except AtaError as exc:
+        print(f"ata-companion: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ata-companion",
+        description="Almost communication-less task allocation for PX4/ArduPilot fleets.",
+        epilog="ata-companion --sitl [--config FILE] [--vehicles N] [--seed S] [--speedup X] [--report DIR]: "
+        "fly a whole simulated fleet over MAVLink on this machine.",
+    )
+    parser.add_argument("--sitl", action="store_true", help="run the laptop demo (see the epilog)")
+    sub = parser.add_subparsers(dest="command")
+    from ata_companion import campaign, simulate_cmd
+
+    simulate_cmd.add_parser(sub)
+    campaign.add_parser(sub)
+    try:
+        from ata_companion import agent_cli
+    except ImportError:  # the MAVLink shell is optional for the pure commands
+        agent_cli = None
+    if agent_cli is not None:
+        agent_cli.add_run_parser(sub)
+        agent_cli.add_trigger_parser(sub)
+    return parser
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,172 @@
+"""The fleet's common plan: every curve, window and bound, derived from the mission alone.
+
+Nothing here depends on what an aircraft has seen, so every aircraft computes bit-identical
+plans; that shared arithmetic is the only coordination the fleet has after the trigger.
+
+Per iteration k (all times common GPS time, from ``t_start_s`` = t_k):
+
+    transit  [t_k, +T_t)       fly to Q_k (Lemma 1's bound, with slack for tracking)
+    spacing  [.., +T_space)     the paper's bang-bang law for Lemma 2's L_k / ((k_up-1) v_f)
+    polish   [.., +T_polish)    the proportional law; its last ``measure_s`` estimate n
+    check    [.., +T_check)     decided aircraft fly Q'_k the other way and count traffic on
+                                Q_k from ``t_count_s``, when every one of them has arrived
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+from ata_companion.core import geometry
+from ata_companion.core.config import MissionSpec
+from ata_companion.core.curve import ClosedCurve
+
+TRANSIT_SLACK = 1.15
+"""Lemma 1 bounds the Dubins path; tracking it takes a little longer (and starts off it)."""
+
+
+@dataclass(frozen=True, slots=True)
+class CurvePlan:
+    """One iteration's curves and windows."""
+
+    iteration: int
+    curve: ClosedCurve
+    grown: ClosedCurve
+    t_start_s: float
+    t_spacing_s: float
+    t_polish_s: float
+    t_measure_s: float
+    t_check_s: float
+    t_count_s: float
+    t_end_s: float
+
+    @property
+    def length_m(self) -> float:
+        return self.curve.length_m
+
+
+def transit_turn_radius_m(spec: MissionSpec) -> float:
+    """Dubins radius for flying at v_f between curves: Lemma 1's v_f / w_max, with the margin."""
+    vehicle = spec.vehicle
+    return vehicle.cruise_speed_m_s / vehicle.max_yaw_rate_rad_s * spec.ata.turn_radius_margin
+
+
+def transit_window_s(spec: MissionSpec) -> float:
+    """Lemma 1: 4 pi / w_max + diagonal / v_f, on the planning radius, plus tracking slack."""
+    v_f = spec.vehicle.cruise_speed_m_s
+    lemma_1 = (4.0 * math.pi * transit_turn_radius_m(spec) + spec.area_diagonal_m) / v_f
+    return TRANSIT_SLACK * lemma_1
+
+
+def spacing_window_s(spec: MissionSpec, length_m: float) -> float:
+    """Lemma 2: Delta T_k = L_k / ((k_up - 1) v_f)."""
+    vehicle = spec.vehicle
+    return length_m / ((vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s)
+
+
+def polish_window_s(spec: MissionSpec, length_m: float) -> float:
+    ata = spec.ata
+    return max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * spacing_window_s(spec, length_m))
+
+
+def reach_grown_s(spec: MissionSpec) -> float:
+    """Bound on turning round onto Q'_k (a Dubins path of at most 4 pi r + rho)."""
+    v_f = spec.vehicle.cruise_speed_m_s
+    return TRANSIT_SLACK * (4.0 * math.pi * transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
+
+
+def count_window_s(spec: MissionSpec, grown_length_m: float) -> float:
+    """One lap of Q'_k plus a radar range: every point of Q_k is passed at least once."""
+    return (grown_length_m + spec.sensors.radar_range_m) / spec.vehicle.cruise_speed_m_s
+
+
+@lru_cache(maxsize=64)
+def largest_curve(spec: MissionSpec) -> ClosedCurve:
+    """Q with L_max: Step 1's largest admissible curve, already shrunk by rho (so Q' fits)."""
+    return geometry.largest_admissible_curve(
+        spec.area_m,
+        turn_radius_m=spec.turn_radius_m,
+        margin_m=spec.ata.curve_margin_m,
+        grow_distance_m=spec.grow_distance_m,
+        direction=spec.ata.direction,
+    )
+
+
+@lru_cache(maxsize=256)
+def curve_for(spec: MissionSpec, length_m: float) -> ClosedCurve | None:
+    base = largest_curve(spec)
+    if length_m >= base.length_m:
+        return base
+    return geometry.curve_of_length(base, length_m, spec.turn_radius_m)
+
+
+@lru_cache(maxsize=256)
+def grown_for(spec: MissionSpec, length_m: float) -> ClosedCurve:
+    """Q'_k, flown the other way round (Step 4)."""
+    curve = curve_for(spec, length_m)
+    assert curve is not None
+    grown = geometry.grown_curve(curve, spec.grow_distance_m)
+    return ClosedCurve.from_polygon(grown.polygon, direction=-spec.ata.direction)
+
+
+def first_length_m(spec: MissionSpec) -> float:
+    """L_0: the largest curve, or min(L_max, 0.9 n_lo d_s) with a fleet-size hint."""
+    l_max = largest_curve(spec).length_m
+    hint = spec.ata.fleet_size_hint
+    if hint is None:
+        return l_max
+    return min(l_max, 0.9 * hint * spec.sensors.radar_range_m)
+
+
+def next_length_m(spec: MissionSpec, length_m: float) -> float:
+    """L_{k+1} after a failed check.
+
+    ``geometric`` (default): max(L_min, (d_min / d_s) L_k). If L_k was too long for the fleet
+    (L_k > n d_s), the next spacing L_{k+1} / n is still above d_min; two or three curves
+    reach a feasible one where the paper's L_k - d_s needs dozens. ``paper``: L_k - d_s.
+    """
+    if spec.ata.shrink == "paper":
+        return length_m - spec.sensors.radar_range_m
+    return max(min_length_m(spec), spec.ata.min_spacing_m / spec.sensors.radar_range_m * length_m)
+
+
+def min_length_m(spec: MissionSpec) -> float:
+    """The shortest curve still admissible: a circle of the planning turn radius, with 2 % slack."""
+    return 2.0 * math.pi * spec.turn_radius_m * 1.02
+
+
+def plan_iteration(spec: MissionSpec, iteration: int, length_m: float, t_start_s: float) -> CurvePlan | None:
+    """The plan of iteration k on a curve of length ``length_m``; None if no such curve fits."""
+    curve = curve_for(spec, length_m)
+    if curve is None:
+        return None
+    grown = grown_for(spec, length_m)
+    t_spacing = t_start_s + transit_window_s(spec)
+    t_polish = t_spacing + spacing_window_s(spec, curve.length_m)
+    t_check = t_polish + polish_window_s(spec, curve.length_m)
+    t_count = t_check + reach_grown_s(spec)
+    t_end = t_count + count_window_s(spec, grown.length_m)
+    return CurvePlan(
+        iteration=iteration,
+        curve=curve,
+        grown=grown,
+        t_start_s=t_start_s,
+        t_spacing_s=t_spacing,
+        t_polish_s=t_polish,
+        t_measure_s=t_check - spec.ata.measure_s,
+        t_check_s=t_check,
+        t_count_s=t_count,
+        t_end_s=t_end,
+    )
+
+
+def paper_bound_s(spec: MissionSpec) -> float:
+    """The paper's convergence bound (6): ceil(L_0/d_s) (T_t + T_0 + (L_0 + 4 pi r_w + d_s)/v_f)."""
+    l_0 = largest_curve(spec).length_m
+    d_s = spec.sensors.radar_range_m
+    v_f = spec.vehicle.cruise_speed_m_s
+    r_w = v_f / spec.vehicle.max_yaw_rate_rad_s
+    t_t = 4.0 * math.pi / spec.vehicle.max_yaw_rate_rad_s + spec.area_diagonal_m / v_f
+    t_0 = spacing_window_s(spec, l_0)
+    return math.ceil(l_0 / d_s) * (t_t + t_0 + (l_0 + 4.0 * math.pi * r_w + d_s) / v_f)

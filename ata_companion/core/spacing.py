@@ -1,0 +1,162 @@
+"""The equal-distance laws of Step 3 and the estimates taken from them.
+
+Three pieces, each pure:
+
+- ``bang_bang_speed``: the paper's law (fly k_up * v_f when the gap ahead is larger than the
+  gap behind, else v_f). It settles within Lemma 2's bound, but in discrete time it locks
+  into a period-2 chatter that freezes a gap error of about n (k_up - 1) v_f dt / (2 pi),
+  which is metres at n = 32 and breaks n = L / d_n at n >= 64. A deadband makes it worse.
+- ``polish_speed``: after the bang-bang window, a proportional law around the mid speed,
+  on filtered gaps, which damps the chatter (the alternating mode decays at 4 K).
+- ``GapFilter``: an alpha-beta tracker of one gap that knows the aircraft's own speed, so
+  it smooths radar noise without the lag that would destabilise the proportional law.
+- ``CountEstimator``: n = L / d_n from the raw gaps over the measuring window, with the
+  statistics that say when the estimate cannot be trusted (the aircraft then abstains).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+def bang_bang_speed(gap_front_m: float, gap_behind_m: float, cruise_speed_m_s: float, speed_up_factor: float) -> float:
+    """The paper's law: speed up exactly when the gap ahead is the larger one (inf counts)."""
+    if gap_front_m > gap_behind_m:
+        return speed_up_factor * cruise_speed_m_s
+    return cruise_speed_m_s
+
+
+def polish_speed(
+    gap_front_m: float,
+    gap_behind_m: float,
+    cruise_speed_m_s: float,
+    speed_up_factor: float,
+    gain_1_s: float,
+) -> float:
+    """Proportional law around the mid speed, clamped to the bang-bang law's two speeds.
+
+    The mid speed (1 + k_up) v_f / 2 is what the fleet averages under the bang-bang law, so
+    the switch from one law to the other does not jolt the spacing. Infinite gaps (a
+    neighbour out of radar range) fall back to the bang-bang decision.
+    """
+    low = cruise_speed_m_s
+    high = speed_up_factor * cruise_speed_m_s
+    if not (math.isfinite(gap_front_m) and math.isfinite(gap_behind_m)):
+        return bang_bang_speed(gap_front_m, gap_behind_m, cruise_speed_m_s, speed_up_factor)
+    mid = 0.5 * (low + high)
+    return min(high, max(low, mid + gain_1_s * (gap_front_m - gap_behind_m)))
+
+
+@dataclass(slots=True)
+class GapFilter:
+    """Alpha-beta tracker of the along-curve gap to one neighbour.
+
+    The gap changes at (neighbour speed - own speed); the own speed is known exactly (it is
+    what the aircraft flies), the neighbour's is estimated as the mid speed plus a tracked
+    offset. ``sign`` is +1 for the gap ahead (d_f' = v_front - v_own) and -1 for the gap
+    behind (d_h' = v_own - v_behind). A measurement far outside the noise (a different
+    neighbour, a track reappearing) restarts the tracker instead of being averaged in.
+    """
+
+    sign: float
+    time_constant_s: float
+    reset_jump_m: float
+    gap_m: float = math.inf
+    offset_m_s: float = 0.0
+    last_t_s: float | None = None
+
+    def update(self, t_s: float, measured_gap_m: float, own_speed_m_s: float, mid_speed_m_s: float) -> float:
+        if not math.isfinite(measured_gap_m):
+            self.gap_m = math.inf
+            self.offset_m_s = 0.0
+            self.last_t_s = t_s
+            return self.gap_m
+        if self.last_t_s is None or not math.isfinite(self.gap_m) or self.time_constant_s <= 0.0:
+            return self._restart(t_s, measured_gap_m)
+        dt_s = max(0.0, t_s - self.last_t_s)
+        self.last_t_s = t_s
+        rate = self.sign * (mid_speed_m_s + self.offset_m_s - own_speed_m_s)
+        predicted = self.gap_m + rate * dt_s
+        residual = measured_gap_m - predicted
+        if abs(residual) > self.reset_jump_m:
+            return self._restart(t_s, measured_gap_m)
+        alpha = min(1.0, dt_s / self.time_constant_s) if dt_s > 0.0 else 0.0
+        beta = alpha * alpha / 2.0
+        self.gap_m = predicted + alpha * residual
+        if dt_s > 0.0:
+            self.offset_m_s += self.sign * beta * residual / dt_s
+        return self.gap_m
+
+    def _restart(self, t_s: float, measured_gap_m: float) -> float:
+        self.gap_m = measured_gap_m
+        self.offset_m_s = 0.0
+        self.last_t_s = t_s
+        return self.gap_m
+
+
+@dataclass(frozen=True, slots=True)
+class CountEstimate:
+    """n = L / d_n over the measuring window, and whether it can be trusted."""
+
+    n: int | None
+    raw: float | None
+    trusted: bool
+    reason: str
+
+
+@dataclass(slots=True)
+class CountEstimator:
+    """Accumulates (d_f + d_h) / 2 over the measuring window (raw, so unbiased).
+
+    The window is split in halves: an estimate that rounds differently in its two halves is
+    not stable, and one whose distance to the nearest integer plus four standard errors
+    reaches 0.5 is not sure; both make the aircraft abstain (Step 4 turns that into a retry).
+    Samples within ``correlation_s`` are treated as one when counting independent samples,
+    because the gaps themselves wander on that time scale.
+    """
+
+    curve_length_m: float
+    window_start_s: float
+    window_end_s: float
+    correlation_s: float = 1.0
+    missing: int = 0
+    _sums: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    _squares: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    _counts: list[int] = field(default_factory=lambda: [0, 0])
+
+    def add(self, t_s: float, gap_front_m: float, gap_behind_m: float) -> None:
+        if not self.window_start_s <= t_s < self.window_end_s:
+            return
+        if not (math.isfinite(gap_front_m) and math.isfinite(gap_behind_m)):
+            self.missing += 1
+            return
+        half = 0 if t_s < 0.5 * (self.window_start_s + self.window_end_s) else 1
+        mean_gap = 0.5 * (gap_front_m + gap_behind_m)
+        self._sums[half] += mean_gap
+        self._squares[half] += mean_gap * mean_gap
+        self._counts[half] += 1
+
+    def estimate(self, max_gap_m: float) -> CountEstimate:
+        total = sum(self._counts)
+        if self._counts[0] == 0 or self._counts[1] == 0:
+            return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window")
+        if self.missing > total:
+            return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans")
+        mean = sum(self._sums) / total
+        if mean > max_gap_m:
+            return CountEstimate(None, self.curve_length_m / mean, False, f"gap {mean:.1f} m too close to radar range")
+        variance = max(0.0, sum(self._squares) / total - mean * mean)
+        independent = max(1.0, (self.window_end_s - self.window_start_s) / self.correlation_s)
+        raw = self.curve_length_m / mean
+        standard_error = raw * math.sqrt(variance / independent) / mean
+        halves = [self.curve_length_m / (self._sums[h] / self._counts[h]) for h in (0, 1)]
+        n = round(raw)
+        if n < 2:
+            return CountEstimate(None, raw, False, f"n = {raw:.2f} < 2")
+        if any(round(h) != n for h in halves):
+            return CountEstimate(None, raw, False, f"n unstable over the window ({halves[0]:.2f}, {halves[1]:.2f})")
+        distance = abs(raw - n)
+        if distance > 0.3 or distance + 4.0 * standard_error >= 0.5:
+            return CountEstimate(None, raw, False, f"n = {raw:.2f} +- {standard_error:.2f} not clearly an integer")
+        return CountEstimate(n, raw, True, f"n = {raw:.3f} +- {standard_error:.3f}")

@@ -1,0 +1,1 @@
+../../mission_configs/monterey_bay.yaml

@@ -1,0 +1,50 @@
+"""``ata-companion simulate``: one lockstep run of a whole fleet, with its report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ata_companion import lockstep, report
+from ata_companion.errors import ConfigError
+from ata_companion.mission import load_mission
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("simulate", help="fly a whole fleet in-process (lockstep, no MAVLink)")
+    add_fleet_arguments(parser)
+    parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                        help="simulate the mission's sensor noise (default: the mission's simulation.noise)")
+    parser.add_argument("--report", metavar="DIR", default=None, help="write summary.json, events.jsonl and plots here")
+    parser.set_defaults(func=run)
+
+
+def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", default=None, help="mission file (default: the built-in Monterey Bay mission)")
+    parser.add_argument("--vehicles", metavar="N", type=int, default=32, help="fleet size (default 32)")
+    parser.add_argument("--seed", metavar="S", type=int, default=1, help="random seed (default 1)")
+
+
+def check_fleet_arguments(args: argparse.Namespace) -> None:
+    if args.vehicles < 1:
+        raise ConfigError("--vehicles", "must be at least 1", args.vehicles)
+
+
+def run(args: argparse.Namespace) -> int:
+    check_fleet_arguments(args)
+    mission = load_mission(args.config)
+    noise_on = bool(mission.simulation.get("noise", False)) if args.noise is None else args.noise
+    noise = lockstep.Noise.of_mission(mission) if noise_on else lockstep.Noise()
+    result = lockstep.simulate(mission, args.vehicles, args.seed, noise)
+    if args.report:
+        out = report.write_report(
+            args.report, mission, result.summary, result.events,
+            result.track_t_s, result.track_xy_m, result.gap_error_m, result.iteration,
+        )
+        print(f"report: {Path(out).resolve()}", file=sys.stderr)
+    summary = result.summary
+    print(json.dumps({k: summary[k] for k in ("outcome", "reason", "allocation", "expected", "iterations",
+                                              "t_allocated_s", "t_on_station_s", "bound_s", "wall_s")}))
+    return 0 if summary["outcome"] == "allocated" else 1
