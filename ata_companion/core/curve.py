@@ -1,0 +1,390 @@
+"""Closed planar curves the fleet flies, parametrised by arc length.
+
+A :class:`ClosedCurve` is a dense closed polyline (a vertex at least every ``spacing_m``)
+oriented in the fleet's direction of travel, with ``s = 0`` at the paper's reference point:
+the rightmost crossing of the +x ray from the centre of the enclosed region with the curve
+(Fig. 3). Everything the allocation needs is measured along it: an aircraft's position
+``s``, the gaps to its neighbours, and the arc-length intervals of the subtasks.
+
+Every aircraft builds its curves independently from common inputs, so construction is
+deterministic: no randomness, and the reference point and orientation are fixed by the
+geometry alone, never by the order of the input vertices.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+from shapely.geometry import LinearRing, Polygon
+from shapely.geometry.polygon import orient
+
+from ata_companion.core.types import Pose
+
+DEFAULT_SPACING_M = 2.0
+DEFAULT_CURVATURE_WINDOW_M = 12.0
+
+# Nearest vertices examined per projected point. The closest point of the polyline lies on a
+# segment next to one of them, except for points almost equidistant from two distant parts
+# of the curve, where the answer found is at most ~spacing / 2 farther than the best.
+_PROJECT_NEIGHBOURS = 2
+
+
+@dataclass(frozen=True, slots=True)
+class Projection:
+    """The closest point of a curve to a position, and the curve's frame there.
+
+    ``cross_track_m`` is positive to the left of the direction of travel, so a vehicle with
+    a positive cross-track error must turn right to close it.
+    """
+
+    s_m: float
+    cross_track_m: float
+    heading_rad: float
+    curvature_1_m: float
+    distance_m: float
+
+
+def _wrap_pi(angle_rad: float) -> float:
+    return math.atan2(math.sin(angle_rad), math.cos(angle_rad))
+
+
+def _exterior_coords(shape: Polygon | Sequence[Sequence[float]]) -> np.ndarray:
+    if isinstance(shape, Polygon):
+        ring = orient(shape, sign=1.0).exterior
+    else:
+        ring = LinearRing([(float(p[0]), float(p[1])) for p in shape])
+        if not ring.is_ccw:
+            ring = LinearRing(list(ring.coords)[::-1])
+    xy = np.asarray(ring.coords, dtype=float)[:-1]  # drop the closing duplicate
+    keep = np.ones(len(xy), dtype=bool)
+    keep[1:] = np.any(np.diff(xy, axis=0) != 0.0, axis=1)
+    xy = xy[keep]
+    if len(xy) > 1 and np.all(xy[0] == xy[-1]):
+        xy = xy[:-1]
+    if len(xy) < 3:
+        raise ValueError("a closed curve needs at least three distinct vertices")
+    return xy
+
+
+def _densify(xy: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Subdivide every edge into equal pieces no longer than ``spacing_m``.
+
+    The original vertices are kept, so the enclosed region is unchanged and arcs keep the
+    vertices the polygon operations placed on them.
+    """
+    nxt = np.roll(xy, -1, axis=0)
+    lengths = np.hypot(*(nxt - xy).T)
+    pieces = np.maximum(1, np.ceil(lengths / spacing_m - 1e-9).astype(int))
+    frac = np.concatenate([np.arange(n) / n for n in pieces])
+    start = np.repeat(xy, pieces, axis=0)
+    delta = np.repeat(nxt - xy, pieces, axis=0)
+    return start + frac[:, None] * delta
+
+
+def _reference_index(xy: np.ndarray, centre: tuple[float, float]) -> tuple[int, np.ndarray]:
+    """Insert the rightmost crossing of the +x ray from ``centre`` and return its index.
+
+    If the centre lies outside the region (a strongly concave curve) and the ray misses, the
+    rightmost crossing of the whole horizontal line through the centre is used.
+    """
+    cx, cy = centre
+    nxt = np.roll(xy, -1, axis=0)
+    y0, y1 = xy[:, 1] - cy, nxt[:, 1] - cy
+    # Half-open rule (one endpoint inclusive) so a vertex exactly on the line counts once.
+    crosses = (y0 <= 0.0) != (y1 <= 0.0)
+    idx = np.nonzero(crosses)[0]
+    if len(idx) == 0:
+        raise ValueError("the horizontal line through the centre misses the curve")
+    t = y0[idx] / (y0[idx] - y1[idx])
+    x_cross = xy[idx, 0] + t * (nxt[idx, 0] - xy[idx, 0])
+    on_ray = x_cross >= cx
+    pick_from = np.nonzero(on_ray)[0] if on_ray.any() else np.arange(len(idx))
+    best = pick_from[np.argmax(x_cross[pick_from])]
+    seg, tb = int(idx[best]), float(t[best])
+    point = np.array([x_cross[best], cy])
+    if tb <= 0.0 or np.allclose(point, xy[seg], rtol=0.0, atol=1e-9):
+        return seg, xy
+    nseg = (seg + 1) % len(xy)
+    if np.allclose(point, xy[nseg], rtol=0.0, atol=1e-9):
+        return nseg, xy
+    return seg + 1, np.insert(xy, seg + 1, point, axis=0)
+
+
+class ClosedCurve:
+    """A closed curve as a dense polyline, arc-length parametrised from the reference point.
+
+    Treat instances as immutable values: the arrays are read-only and every method is pure.
+    Segment ``i`` runs from vertex ``i`` to vertex ``i + 1`` (cyclically) and starts at
+    ``s = seg_start_m[i]``; vertex 0 is the reference point.
+    """
+
+    __slots__ = (
+        "_direction",
+        "_spacing_m",
+        "_window_m",
+        "_polygon",
+        "_centre",
+        "_xy",
+        "_seg_vec",
+        "_seg_len",
+        "_seg_len2",
+        "_seg_start",
+        "_length",
+        "_seg_packed",
+        "_mid_ext",
+        "_heading_ext",
+        "_slope_ext",
+        "_integral_ext",
+        "_tree",
+    )
+
+    def __init__(
+        self,
+        vertices_m: np.ndarray,
+        direction: int,
+        polygon: Polygon,
+        centre_m: tuple[float, float],
+        spacing_m: float,
+        curvature_window_m: float,
+    ) -> None:
+        """Use :meth:`from_polygon`; this takes vertices already oriented and rotated to s = 0."""
+        xy = np.array(vertices_m, dtype=float)
+        seg_vec = np.roll(xy, -1, axis=0) - xy
+        seg_len2 = np.einsum("ij,ij->i", seg_vec, seg_vec)
+        seg_len = np.sqrt(seg_len2)
+        seg_start = np.concatenate([[0.0], np.cumsum(seg_len)[:-1]])
+        length = float(seg_len.sum())
+
+        headings = np.unwrap(np.arctan2(seg_vec[:, 1], seg_vec[:, 0]))
+        total_turn = headings[-1] + _wrap_pi(headings[0] - headings[-1]) - headings[0]
+        mids = seg_start + 0.5 * seg_len
+        # Tangent heading as a continuous, periodic function of s (linear between segment
+        # midpoints): smooth enough to difference for curvature and to feed guidance.
+        self._mid_ext = np.concatenate([mids - length, mids, mids + length])
+        self._heading_ext = np.concatenate([headings - total_turn, headings, headings + total_turn])
+        # Integral of that heading function, exact for piecewise-linear pieces: its second
+        # difference is a triangle-weighted mean of the curvature (see curvatures_at).
+        gaps = np.diff(self._mid_ext)
+        self._slope_ext = np.concatenate([np.diff(self._heading_ext) / gaps, [0.0]])
+        pieces = gaps * (self._heading_ext[:-1] + 0.5 * np.diff(self._heading_ext))
+        self._integral_ext = np.concatenate([[0.0], np.cumsum(pieces)])
+
+        self._direction = int(direction)
+        self._spacing_m = float(spacing_m)
+        self._window_m = float(curvature_window_m)
+        self._polygon = polygon
+        self._centre = (float(centre_m[0]), float(centre_m[1]))
+        self._xy = xy
+        self._seg_vec = seg_vec
+        self._seg_len = seg_len
+        self._seg_len2 = seg_len2
+        self._seg_start = seg_start
+        self._length = length
+        self._seg_packed = np.column_stack([xy, seg_vec, 1.0 / seg_len2])
+        self._tree = cKDTree(xy)
+        for arr in (xy, seg_vec, seg_len, seg_len2, seg_start, self._seg_packed, self._mid_ext, self._heading_ext, self._slope_ext, self._integral_ext):
+            arr.setflags(write=False)
+
+    # -- construction -------------------------------------------------------------------
+
+    @classmethod
+    def from_polygon(
+        cls,
+        shape: Polygon | Sequence[Sequence[float]],
+        direction: int,
+        spacing_m: float = DEFAULT_SPACING_M,
+        curvature_window_m: float = DEFAULT_CURVATURE_WINDOW_M,
+    ) -> ClosedCurve:
+        """Build the curve bounding ``shape`` (a Polygon's exterior, or its exterior vertices).
+
+        ``direction`` is +1 to fly counter-clockwise, -1 clockwise. Holes are ignored: only
+        the outer boundary is flown.
+        """
+        if direction not in (1, -1):
+            raise ValueError(f"direction must be +1 (counter-clockwise) or -1 (clockwise), got {direction}")
+        if spacing_m <= 0.0:
+            raise ValueError(f"spacing_m must be positive, got {spacing_m}")
+        coarse = _exterior_coords(shape)
+        polygon = Polygon(coarse)
+        if polygon.is_empty or polygon.area <= 0.0:
+            raise ValueError("the curve encloses no area")
+        centroid = polygon.centroid
+        centre = (float(centroid.x), float(centroid.y))
+        dense = _densify(coarse, spacing_m)
+        if direction == -1:
+            dense = dense[::-1]
+        ref, dense = _reference_index(dense, centre)
+        dense = np.roll(dense, -ref, axis=0)
+        return cls(dense, direction, polygon, centre, spacing_m, curvature_window_m)
+
+    # -- properties -----------------------------------------------------------------------
+
+    @property
+    def length_m(self) -> float:
+        return self._length
+
+    @property
+    def direction(self) -> int:
+        return self._direction
+
+    @property
+    def spacing_m(self) -> float:
+        return self._spacing_m
+
+    @property
+    def centre_m(self) -> tuple[float, float]:
+        """Centroid of the enclosed region: the origin of the reference ray."""
+        return self._centre
+
+    @property
+    def polygon(self) -> Polygon:
+        """The enclosed region (built from the undensified vertices, for fast buffering)."""
+        return self._polygon
+
+    @property
+    def vertices_m(self) -> np.ndarray:
+        """(N, 2) read-only vertices in the direction of travel, vertex 0 at s = 0."""
+        return self._xy
+
+    @property
+    def reference_point_m(self) -> tuple[float, float]:
+        return float(self._xy[0, 0]), float(self._xy[0, 1])
+
+    def __repr__(self) -> str:
+        return (
+            f"ClosedCurve(length_m={self._length:.3f}, direction={self._direction:+d}, "
+            f"vertices={len(self._xy)}, centre_m=({self._centre[0]:.3f}, {self._centre[1]:.3f}))"
+        )
+
+    # -- arc length -----------------------------------------------------------------------
+
+    def wrap_s(self, s_m: float) -> float:
+        """Arc length reduced into [0, L)."""
+        s = math.fmod(s_m, self._length)
+        if s < 0.0:
+            s += self._length
+        if s >= self._length:
+            s = 0.0
+        return s
+
+    def forward_distance_m(self, s_from_m: float, s_to_m: float) -> float:
+        """Distance along the direction of travel from ``s_from`` to ``s_to``, in [0, L)."""
+        return self.wrap_s(s_to_m - s_from_m)
+
+    def signed_distance_m(self, s_from_m: float, s_to_m: float) -> float:
+        """Shortest signed distance along the curve, in [-L/2, L/2): + means ``s_to`` is ahead."""
+        half = 0.5 * self._length
+        return self.wrap_s(s_to_m - s_from_m + half) - half
+
+    # -- evaluation -----------------------------------------------------------------------
+
+    def _heading_unwrapped(self, s_m: np.ndarray | float) -> np.ndarray:
+        return np.interp(s_m, self._mid_ext, self._heading_ext)
+
+    def heading_at(self, s_m: float) -> float:
+        """Tangent heading in the direction of travel, wrapped into (-pi, pi]."""
+        return _wrap_pi(float(self._heading_unwrapped(self.wrap_s(s_m))))
+
+    def _heading_integral(self, s_m: np.ndarray) -> np.ndarray:
+        j = np.clip(np.searchsorted(self._mid_ext, s_m, side="right") - 1, 0, len(self._mid_ext) - 1)
+        ds = s_m - self._mid_ext[j]
+        return self._integral_ext[j] + ds * (self._heading_ext[j] + 0.5 * self._slope_ext[j] * ds)
+
+    def curvatures_at(self, s_m: np.ndarray) -> np.ndarray:
+        """Signed curvature (+ = turning left while travelling), smoothed, for arc lengths ``s_m``.
+
+        A polyline's curvature is a train of spikes at its vertices. The value returned is its
+        mean under a triangular weight of half-width ``curvature_window_m`` (the second
+        difference of the heading's integral), so the kinks of an arc's polygon spread into
+        the arc's curvature instead of aliasing, and a straight-to-arc junction ramps.
+        """
+        s = np.mod(np.asarray(s_m, dtype=float), self._length)
+        w = self._window_m
+        ahead = self._heading_integral(s + w)
+        here = self._heading_integral(s)
+        behind = self._heading_integral(s - w)
+        return (ahead - 2.0 * here + behind) / (w * w)
+
+    def curvature_at(self, s_m: float) -> float:
+        """Scalar :meth:`curvatures_at`: the feed-forward curvature at ``s_m``."""
+        return float(self.curvatures_at(np.array([s_m]))[0])
+
+    def _locate(self, s: float) -> tuple[int, float]:
+        i = int(np.searchsorted(self._seg_start, s, side="right")) - 1
+        i = min(max(i, 0), len(self._seg_len) - 1)
+        return i, (s - float(self._seg_start[i])) / float(self._seg_len[i])
+
+    def point_at(self, s_m: float) -> Pose:
+        """Position and tangent heading at arc length ``s_m`` (wrapped modulo the length)."""
+        s = self.wrap_s(s_m)
+        i, t = self._locate(s)
+        x = float(self._xy[i, 0] + t * self._seg_vec[i, 0])
+        y = float(self._xy[i, 1] + t * self._seg_vec[i, 1])
+        return Pose(x, y, self.heading_at(s))
+
+    def points_at(self, s_m: np.ndarray) -> np.ndarray:
+        """(k, 2) positions for an array of arc lengths (wrapped)."""
+        s = np.mod(np.asarray(s_m, dtype=float), self._length)
+        i = np.clip(np.searchsorted(self._seg_start, s, side="right") - 1, 0, len(self._seg_len) - 1)
+        t = (s - self._seg_start[i]) / self._seg_len[i]
+        return self._xy[i] + t[:, None] * self._seg_vec[i]
+
+    def waypoints(self, spacing_m: float) -> list[Pose]:
+        """Evenly spaced way points (Step 2), starting at s = 0, heading along the curve."""
+        if spacing_m <= 0.0:
+            raise ValueError(f"spacing_m must be positive, got {spacing_m}")
+        count = max(1, round(self._length / spacing_m))
+        return [self.point_at(self._length * k / count) for k in range(count)]
+
+    # -- projection -----------------------------------------------------------------------
+
+    def project_many(self, xs_m: np.ndarray, ys_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Arc length and signed cross-track (+ left) of the closest curve point to each (x, y)."""
+        s, cross, _ = self._project_arrays(np.asarray(xs_m, dtype=float), np.asarray(ys_m, dtype=float))
+        return s, cross
+
+    def _project_arrays(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        xs = np.ravel(xs)
+        ys = np.ravel(ys)
+        n = len(self._seg_len)
+        k = min(_PROJECT_NEIGHBOURS, n)
+        _, near = self._tree.query(np.column_stack([xs, ys]), k=k)
+        near = near.reshape(len(xs), k)
+        # Segments on both sides of each near vertex (index -1 wraps to the last segment).
+        cand = np.concatenate([near, near - 1], axis=1)
+        seg_data = self._seg_packed[cand]  # (m, c, 5): ax, ay, dx, dy, 1 / |d|^2
+        dx, dy = seg_data[..., 2], seg_data[..., 3]
+        rx = xs[:, None] - seg_data[..., 0]
+        ry = ys[:, None] - seg_data[..., 1]
+        t = (rx * dx + ry * dy) * seg_data[..., 4]
+        np.clip(t, 0.0, 1.0, out=t)
+        ox = rx - t * dx
+        oy = ry - t * dy
+        dist2 = ox * ox + oy * oy
+        # KD-tree answers are deterministic for a given tree and query, and so is argmin's
+        # first-wins tie-break.
+        col = np.argmin(dist2, axis=1)
+        rows = np.arange(len(xs))
+        seg = cand[rows, col] % n
+        s = self._seg_start[seg] + t[rows, col] * self._seg_len[seg]
+        s[s >= self._length] -= self._length
+        side = dx[rows, col] * oy[rows, col] - dy[rows, col] * ox[rows, col]
+        dist = np.sqrt(dist2[rows, col])
+        cross = np.where(side < 0.0, -dist, dist)
+        return s, cross, dist
+
+    def project(self, x_m: float, y_m: float) -> Projection:
+        """The closest point of the curve to (x, y), with the curve's frame there."""
+        s, cross, dist = self._project_arrays(np.array([x_m]), np.array([y_m]))
+        s0 = float(s[0])
+        return Projection(
+            s_m=s0,
+            cross_track_m=float(cross[0]),
+            heading_rad=self.heading_at(s0),
+            curvature_1_m=self.curvature_at(s0),
+            distance_m=float(dist[0]),
+        )
