@@ -158,6 +158,15 @@ class _Inbox:
     def pending(self) -> int:
         return self._queue.qsize()
 
+    def get_nowait(self) -> bytes | None:
+        try:
+            data = self._queue.get_nowait()
+        except asyncio.QueueEmpty:
+            return None
+        if data is None:
+            self._queue.put_nowait(None)
+        return data
+
     async def get(self) -> bytes:
         if self.closed and self._queue.empty():
             raise LinkError("transport closed")
@@ -287,6 +296,10 @@ class MemoryTransport:
 
     async def recv(self) -> bytes:
         return await self._inbox.get()
+
+    def recv_nowait(self) -> bytes | None:
+        """The next chunk if one is waiting (for sans-I/O peers pumped by a test)."""
+        return self._inbox.get_nowait()
 
     def send(self, data: bytes) -> None:
         self.sent += 1
