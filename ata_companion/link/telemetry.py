@@ -85,6 +85,7 @@ class AutopilotView:
         self.armed = False
         self.landed_state: int | None = None
         self.relative_alt_m: float | None = None
+        self.home_amsl_m: float | None = None
         self.gps_fix_type: int | None = None
         self._yaw_ned_rad: float | None = None
         self._position: MAVLinkMessage | None = None
@@ -121,6 +122,7 @@ class AutopilotView:
             self._position = message
             self._position_t_s = None
             self.relative_alt_m = translate.relative_alt_m(message)
+            self.home_amsl_m = translate.home_amsl_m(message)
         elif kind == "ATTITUDE":
             self._yaw_ned_rad = float(message.yaw) if math.isfinite(message.yaw) else None
         elif kind == "GPS_RAW_INT":

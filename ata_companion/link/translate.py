@@ -91,6 +91,11 @@ def relative_alt_m(msg: object) -> float:
     return msg.relative_alt * 1e-3  # type: ignore[attr-defined]
 
 
+def home_amsl_m(msg: object) -> float:
+    """Home altitude AMSL from GLOBAL_POSITION_INT: alt minus relative_alt (both mm)."""
+    return (msg.alt - msg.relative_alt) * 1e-3  # type: ignore[attr-defined]
+
+
 def contact_from_ned(north_m: float, east_m: float) -> Contact | None:
     """A radar track's NED offset -> an ENU contact; None for the "no obstacle" NaN."""
     if not (math.isfinite(north_m) and math.isfinite(east_m)):

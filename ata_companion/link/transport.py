@@ -232,6 +232,12 @@ class UdpTransport(asyncio.DatagramProtocol):
     async def recv(self) -> bytes:
         return await self._inbox.get()
 
+    def recv_nowait(self) -> bytes | None:
+        return self._inbox.get_nowait()
+
+    def pending(self) -> int:
+        return self._inbox.pending()
+
     def send(self, data: bytes) -> None:
         if self._transport is None or self._transport.is_closing() or self._remote is None:
             self.dropped_sends += 1

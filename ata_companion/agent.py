@@ -1,0 +1,569 @@
+"""One aircraft: the ATA machine driven over MAVLink, with the autopilot always in charge.
+
+The agent is a thin shell (in the manner of aioquic's asyncio wrapper): every decision about
+the allocation is the machine's, every decision about safety stays the autopilot's. Tasks:
+
+- link reader: decodes the autopilot link, folds it into an ``AutopilotView``, and on every
+  advance of the autopilot's clock runs one control tick (feed the fix, step the machine when
+  the pacer says so, send the setpoint). Ticks ride on telemetry stamped in autopilot time,
+  so pacing holds at any SITL speed-up and stops by itself when the link goes quiet, letting
+  the autopilot's own setpoint timeout (GUID_TIMEOUT, COM_OF_LOSS_T) take over;
+- radar reader: hands each scan to the machine;
+- supervisor: identity, stream requests, GPS time, the trigger, engaging (arm, take off,
+  GUIDED/OFFBOARD, each retried while the autopilot says "not yet"), the link watchdog, and
+  the hand-back on exit;
+- heartbeat: the companion's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, component 191).
+
+The agent never fights the pilot: once the autopilot leaves GUIDED/OFFBOARD (a pilot, a
+failsafe) it stops commanding on that very message, reports it, and only resumes if the mode
+is selected again by someone else.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import IO, Any, Protocol
+
+from ata_companion.core.config import MissionSpec
+from ata_companion.core.types import (
+    Assigned,
+    CheckResult,
+    Contacts,
+    Decision,
+    Failed,
+    Output,
+    OwnState,
+    PhaseChanged,
+    Setpoint,
+)
+from ata_companion.errors import CommandRejected, LinkError
+from ata_companion.link import autopilot as ap
+from ata_companion.link import translate
+from ata_companion.link.codec import COMPANION_COMPONENT_ID, Codec, MAVLinkMessage, mavlink
+from ata_companion.link.connection import MavConnection
+from ata_companion.link.logs import system_logger
+from ata_companion.link.radar import MavlinkRadar, RadarPort
+from ata_companion.link.telemetry import AutopilotView, ClockAdvanced, Identified, ModeChanged, Rebooted, Unsupported
+from ata_companion.link.timebase import Pacer
+from ata_companion.link.transport import Transport
+from ata_companion.link.trigger import Trigger, TriggerFilter
+
+__all__ = ["Agent", "AgentConfig", "AgentResult", "JsonLinesSink", "MachineLike", "MissionLike"]
+
+
+class MachineLike(Protocol):
+    phase: str
+
+    def observe(self, item: OwnState | Contacts) -> None: ...
+    def step(self, now_s: float) -> list[Output]: ...
+    @property
+    def done(self) -> bool: ...
+
+
+class MissionLike(Protocol):
+    spec: MissionSpec
+    origin: Any  # .lat_deg, .lon_deg, .alt_m
+    hash_bytes: bytes
+
+
+class EventSink(Protocol):
+    def emit(self, record: dict[str, Any]) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class AgentConfig:
+    """How one agent runs. Rates and ages count in autopilot time unless named ``_wall_s``."""
+
+    setpoint_rate_hz: float = 10.0
+    telemetry_rate_hz: float = 20.0  # asked of the autopilot; ticks ride on it, so > setpoint rate
+    system_id: int | None = None  # None = learn it from the autopilot's HEARTBEAT
+    altitude_m: float | None = None  # above home; None = hold the altitude found at engagement
+    max_trigger_late_s: float = 5.0
+    exit_when_done: bool = False
+    link_timeout_wall_s: float = 3.0
+    command_retry_wall_s: float = 60.0  # GUIDED / arming refused while the estimator settles
+    climb_gain_1_s: float = 0.5
+    max_climb_m_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.setpoint_rate_hz < 4.0:
+            raise ValueError("setpoint_rate_hz must be at least 4 Hz (PX4 needs > 2 Hz with margin)")
+        if self.system_id is not None and not 0 < self.system_id < 255:
+            raise ValueError(f"system id must be 1..254, not {self.system_id}")
+
+
+@dataclass(frozen=True, slots=True)
+class AgentResult:
+    outcome: str  # assigned, failed, stopped, released
+    subtask_id: str | None = None
+    reason: str = ""
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.outcome in ("assigned", "stopped") else 1
+
+
+class JsonLinesSink:
+    """Events as JSON lines on a text stream (flushed per line: ``tail -f`` must see them)."""
+
+    def __init__(self, stream: IO[str] | None = None) -> None:
+        self._stream = stream if stream is not None else sys.stdout
+
+    def emit(self, record: dict[str, Any]) -> None:
+        self._stream.write(json.dumps(_finite(record), default=_json_default) + "\n")
+        self._stream.flush()
+
+
+class Agent:
+    """One aircraft's companion (see the module docstring)."""
+
+    def __init__(
+        self,
+        mission: MissionLike,
+        link: Transport,
+        radar: Transport | RadarPort | None,
+        *,
+        config: AgentConfig = AgentConfig(),
+        events: EventSink | None = None,
+        signing_key: bytes | None = None,
+        machine_factory: Callable[[MissionSpec, float], MachineLike] | None = None,
+    ) -> None:
+        if machine_factory is None:
+            from ata_companion.core.machine import AtaMachine
+
+            machine_factory = AtaMachine
+        self.mission = mission
+        self.config = config
+        self._events = events or JsonLinesSink()
+        self._machine_factory = machine_factory
+        origin = mission.origin
+        self.view = AutopilotView(translate.LocalFrame(origin.lat_deg, origin.lon_deg, origin.alt_m),
+                                  system_id=config.system_id)
+        self.log = system_logger("ata_companion.agent", lambda: self.view.system_id)
+        self.conn = MavConnection(link, Codec(config.system_id or 0, COMPANION_COMPONENT_ID), self.log)
+        if radar is None or isinstance(radar, MavlinkRadar) or not hasattr(radar, "recv"):
+            self.radar: RadarPort | None = radar  # type: ignore[assignment]
+        else:
+            self.radar = MavlinkRadar(radar, self.view.time, lambda: self.view.system_id, self.log)  # type: ignore[arg-type]
+        self._triggers = TriggerFilter(mission.hash_bytes, signing_key=signing_key,
+                                       max_late_s=config.max_trigger_late_s)
+        self._pacer = Pacer(1.0 / config.setpoint_rate_hz)
+        self.machine: MachineLike | None = None
+        self.trigger: Trigger | None = None
+        self._pending_trigger: MAVLinkMessage | None = None
+        self._setpoint: Setpoint | None = None
+        self._hold_alt_m: float | None = None
+        self._fed_fix_ms: int | None = None
+        self._streaming = False  # PX4: setpoints flow before OFFBOARD is asked for
+        self._engaged = False
+        self._released = False
+        self._result: AgentResult | None = None
+        self._final: Assigned | Failed | None = None
+        self._wake = asyncio.Event()
+        self._stop = asyncio.Event()
+        self._last_heard_wall_s: float | None = None
+        self._last_fix_wall_s: float | None = None
+        self._link_lost = False
+        self.setpoints_sent = 0
+
+    # -- public ----------------------------------------------------------------------------
+
+    def stop(self) -> None:
+        """Ask the agent to hand the aircraft back to its autopilot and return (Ctrl-C)."""
+        self._stop.set()
+        self._wake.set()
+
+    async def run(self) -> AgentResult:
+        tasks: list[asyncio.Task[None]] = []
+        self._emit("started", mission=self.mission.spec.name)
+        try:
+            async with asyncio.TaskGroup() as group:
+                tasks.append(group.create_task(self._read_link()))
+                tasks.append(group.create_task(self._read_radar()))
+                tasks.append(group.create_task(self._heartbeat()))
+                group.create_task(self._supervise(tasks))
+        finally:
+            self.conn.close()
+            if hasattr(self.radar, "close"):
+                self.radar.close()  # type: ignore[union-attr]
+        assert self._result is not None
+        return self._result
+
+    # -- events ------------------------------------------------------------------------------
+
+    def _emit(self, event: str, **fields: Any) -> None:
+        record = {"event": event, "system_id": self.view.system_id}
+        if "t_s" not in fields:
+            fields["t_s"] = self.view.time.now_s
+        record.update(fields)
+        try:
+            self._events.emit(record)
+        except Exception:
+            self.log.exception("writing an event failed; carrying on")
+
+    def _emit_output(self, output: Output) -> None:
+        if isinstance(output, PhaseChanged):
+            self.log.info("phase %s -> %s (%s)", output.old, output.new, output.reason)
+            self._emit("phase", t_s=output.t_s, iteration=output.iteration, old=output.old,
+                       new=output.new, reason=output.reason)
+        elif isinstance(output, Decision):
+            self._emit("decision", **asdict(output))
+        elif isinstance(output, CheckResult):
+            self._emit("check", **asdict(output))
+        elif isinstance(output, Assigned):
+            self._final = output
+            self.log.info("assigned to %s", output.subtask_id)
+            self._emit("assigned", subtask=output.subtask_id, t_s=output.t_s, iteration=output.iteration,
+                       rank=output.rank, members=output.members)
+        elif isinstance(output, Failed):
+            self._final = output
+            self.log.warning("allocation failed: %s", output.reason)
+            self._emit("failed", reason=output.reason, t_s=output.t_s, iteration=output.iteration)
+
+    # -- link reader and the control tick --------------------------------------------------
+
+    async def _read_link(self) -> None:
+        try:
+            await self.conn.run(self._on_message)
+        except LinkError as exc:
+            self.log.error("autopilot link closed: %s", exc)
+            self._wake.set()
+
+    def _on_message(self, message: MAVLinkMessage) -> None:
+        if message.get_type() == "TUNNEL":
+            self._on_tunnel(message)
+            return
+        events = self.view.feed(message)
+        if self.view.is_from_autopilot(message):
+            self._last_heard_wall_s = _wall_s()
+            if message.get_type() == "GLOBAL_POSITION_INT":
+                self._last_fix_wall_s = self._last_heard_wall_s
+        for event in events:
+            if isinstance(event, Identified):
+                self.conn.codec.system_id = event.system_id
+                self.log.info("autopilot found: %s", event.profile.name)
+                self._emit("identified", profile=event.profile.name)
+                self._request_streams()
+                self._wake.set()
+            elif isinstance(event, Unsupported):
+                self.log.error("unsupported autopilot %d / type %d", event.autopilot, event.mav_type)
+                self._emit("unsupported", autopilot=event.autopilot, mav_type=event.mav_type)
+            elif isinstance(event, ModeChanged):
+                self._on_mode_changed(event)
+            elif isinstance(event, Rebooted):
+                self.log.warning("autopilot rebooted; waiting for GPS time again")
+                self._emit("autopilot_rebooted")
+                self._request_streams()
+            elif isinstance(event, ClockAdvanced):
+                self._tick(event.now_s)
+
+    def _on_mode_changed(self, event: ModeChanged) -> None:
+        profile = self.view.profile
+        assert profile is not None
+        name = profile.mode_name(event.new_custom_mode)
+        self.log.info("mode %s", name)
+        left = event.old_custom_mode is not None and profile.in_guided(event.old_custom_mode)
+        if left and not profile.in_guided(event.new_custom_mode) and self._engaged:
+            self._engaged = False
+            self._streaming = False
+            self._released = True
+            self.log.warning("autopilot left %s for %s: not commanding any more",
+                             profile.mode_name(profile.guided_mode), name)
+            self._emit("released", mode=name)
+        elif profile.in_guided(event.new_custom_mode) and self._released:
+            self._released = False
+            self._engaged = True
+            self._emit("resumed", mode=name)
+        self._wake.set()
+
+    def _tick(self, now_s: float) -> None:
+        self._wake.set()
+        machine = self.machine
+        if self._pending_trigger is not None:
+            message, self._pending_trigger = self._pending_trigger, None
+            self._on_tunnel(message)
+            machine = self.machine
+        if machine is None:
+            return
+        fix_ms = self.view.position_boot_ms
+        if fix_ms is not None and fix_ms != self._fed_fix_ms:
+            state = self.view.own_state()
+            if state is not None:
+                self._fed_fix_ms = fix_ms
+                machine.observe(state)
+        if not self._pacer.due(now_s):
+            return
+        was_done = machine.done
+        for output in machine.step(now_s):
+            if isinstance(output, Setpoint):
+                if self._setpoint is None:
+                    self._wake.set()  # the supervisor engages on the first setpoint
+                self._setpoint = output
+            else:
+                self._emit_output(output)
+        if machine.done and not was_done:
+            self._wake.set()
+        self._command(now_s)
+
+    def _commanding(self) -> bool:
+        profile = self.view.profile
+        if profile is None or self._released:
+            return False
+        if self._engaged:
+            return self.view.in_guided
+        return self._streaming and profile.stream_before_switch
+
+    def _command(self, now_s: float) -> None:
+        profile = self.view.profile
+        if profile is None or not self._commanding():
+            return
+        setpoint = self._setpoint or ap.hold_setpoint(profile, now_s)
+        heading_rad = self.view.heading_rad
+        boot_ms = self.view.time.latest_boot_ms
+        if setpoint is None or heading_rad is None or boot_ms is None or self.view.system_id is None:
+            return
+        for message in ap.setpoint_messages(profile, self.view.system_id, setpoint, time_boot_ms=boot_ms,
+                                            heading_rad=heading_rad, climb_m_s=self._climb_m_s()):
+            self.conn.send(message)
+        self.setpoints_sent += 1
+
+    def _climb_m_s(self) -> float:
+        if self._hold_alt_m is None or self.view.relative_alt_m is None:
+            return 0.0
+        climb = self.config.climb_gain_1_s * (self._hold_alt_m - self.view.relative_alt_m)
+        return max(-self.config.max_climb_m_s, min(self.config.max_climb_m_s, climb))
+
+    # -- the trigger ---------------------------------------------------------------------------
+
+    def _on_tunnel(self, message: MAVLinkMessage) -> None:
+        if self.trigger is not None:
+            verdict = self._triggers.check(message, self.view.time.now_s)
+            if verdict is not None and verdict.accepted:
+                self.log.info("a second trigger ignored: one run, one trigger")
+            return
+        if not self.view.time.ready:
+            self._pending_trigger = message  # judged once GPS time is known
+            return
+        verdict = self._triggers.check(message, self.view.time.now_s)
+        if verdict is None:
+            return
+        if verdict.trigger is None:
+            self.log.warning("trigger ignored: %s", verdict.reason)
+            self._emit("trigger_ignored", reason=verdict.reason)
+            return
+        self.trigger = verdict.trigger
+        self.machine = self._machine_factory(self.mission.spec, verdict.trigger.t0_gps_s)
+        self.log.info("trigger %08x accepted: t0 = %.3f", verdict.trigger.trigger_id, verdict.trigger.t0_gps_s)
+        self._emit("trigger", trigger_id=verdict.trigger.trigger_id, t0_s=verdict.trigger.t0_gps_s)
+        self._wake.set()
+
+    # -- radar ------------------------------------------------------------------------------
+
+    async def _read_radar(self) -> None:
+        if self.radar is None:
+            return
+        try:
+            async for scan in self.radar:
+                if self.machine is not None:
+                    try:
+                        self.machine.observe(scan)
+                    except Exception:
+                        self.log.exception("the machine refused a radar scan; carrying on")
+        except LinkError as exc:
+            self.log.error("radar link closed: %s", exc)
+
+    # -- heartbeat and streams -----------------------------------------------------------
+
+    async def _heartbeat(self) -> None:
+        while True:
+            if self.view.system_id is not None:
+                self.conn.send(mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                    mavlink.MAV_STATE_ACTIVE, 3))
+                if self._last_fix_wall_s is None or _wall_s() - self._last_fix_wall_s > 2.0:
+                    self._request_streams()  # ArduPilot streams nothing until asked
+            await asyncio.sleep(1.0)
+
+    def _request_streams(self) -> None:
+        target = self.view.system_id
+        if target is None:
+            return
+        rates_hz = {
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.config.telemetry_rate_hz,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: 4.0,
+            mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 2.0,
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+        }
+        for msg_id, rate_hz in rates_hz.items():
+            self.conn.send(mavlink.MAVLink_command_long_message(
+                target, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                float(msg_id), 1e6 / rate_hz, 0, 0, 0, 0, 0))
+
+    # -- supervisor ------------------------------------------------------------------------
+
+    async def _supervise(self, others: list[asyncio.Task[None]]) -> None:
+        try:
+            self._result = await self._fly()
+        finally:
+            for task in others:
+                task.cancel()
+
+    async def _fly(self) -> AgentResult:
+        if not await self._until(lambda: self.view.profile is not None):
+            return AgentResult("stopped", reason="stopped before an autopilot was heard")
+        if not await self._until(lambda: self.view.time.ready):
+            return AgentResult("stopped", reason="stopped before GPS time")
+        self._emit("waiting_trigger")
+        if not await self._until(lambda: self.machine is not None):
+            return AgentResult("stopped", reason="stopped before the trigger")
+        try:
+            if not await self._engage():
+                return await self._hand_back(AgentResult("stopped", reason="stopped while engaging"))
+        except CommandRejected as exc:
+            self._emit("failed", reason=f"could not take control: {exc}")
+            return await self._hand_back(AgentResult("failed", reason=str(exc)))
+        except _EngageFailed as exc:
+            self._emit("failed", reason=str(exc))
+            return await self._hand_back(AgentResult("failed", reason=str(exc)))
+        stopped = not await self._until(
+            lambda: self.config.exit_when_done and self.machine is not None and self.machine.done
+        )
+        final = self._final
+        if isinstance(final, Assigned):
+            result = AgentResult("assigned", final.subtask_id)
+        elif isinstance(final, Failed):
+            result = AgentResult("failed", reason=final.reason)
+        else:
+            result = AgentResult("stopped" if stopped else "released", reason="stopped before an outcome")
+        return await self._hand_back(result)
+
+    async def _until(self, condition: Callable[[], bool]) -> bool:
+        """Wait for ``condition`` (re-checked on every wake); False if stopped first.
+
+        Also the link watchdog: no autopilot message for ``link_timeout_wall_s`` is reported
+        once as ``link_lost`` (commanding has already stopped: ticks need telemetry).
+        """
+        while not condition():
+            if self._stop.is_set():
+                return False
+            self._wake.clear()
+            try:
+                await asyncio.wait_for(self._wake.wait(), 0.5)
+            except TimeoutError:
+                pass
+            self._watch_link()
+        return True
+
+    def _watch_link(self) -> None:
+        heard = self._last_heard_wall_s
+        if heard is None:
+            return
+        silent = _wall_s() - heard > self.config.link_timeout_wall_s
+        if silent and not self._link_lost:
+            self._link_lost = True
+            self._pacer.reset()
+            self.log.error("autopilot link lost: no message for %.1f s", self.config.link_timeout_wall_s)
+            self._emit("link_lost")
+        elif not silent and self._link_lost:
+            self._link_lost = False
+            self.log.info("autopilot link back")
+            self._emit("link_restored")
+
+    async def _engage(self) -> bool:
+        """Take control at t0: take off if needed, then GUIDED/OFFBOARD. False if stopped."""
+        profile = self.view.profile
+        assert profile is not None and self.view.system_id is not None
+        if not await self._until(lambda: self._setpoint is not None):
+            return False
+        if not self.view.airborne and not self.view.in_guided:
+            await self._take_off(profile)
+        self._hold_alt_m = self.config.altitude_m if self.config.altitude_m is not None else self.view.relative_alt_m
+        if profile.stream_before_switch:
+            self._streaming = True
+            start_s = self.view.time.now_s or 0.0
+            if not await self._until(lambda: (self.view.time.now_s or 0.0) - start_s >= 1.0):
+                return False
+        if not self.view.in_guided:
+            await self._set_mode(profile.guided_mode)
+        if not await self._until(lambda: self.view.in_guided):
+            return False
+        self._engaged = True
+        self._streaming = True
+        self._emit("engaged", mode=profile.mode_name(profile.guided_mode))
+        return True
+
+    async def _take_off(self, profile: ap.AutopilotProfile) -> None:
+        altitude_m = self.config.altitude_m
+        if not profile.can_take_off:
+            raise _EngageFailed("a fixed-wing aircraft must already be flying at t0")
+        if altitude_m is None:
+            raise _EngageFailed("on the ground and no altitude configured (--altitude-m)")
+        target = self.view.system_id
+        assert target is not None
+        if profile.firmware == "ardupilot":
+            await self._set_mode(profile.guided_mode)
+        await self._command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+        self._emit("armed")
+        takeoff_alt = altitude_m
+        if profile.firmware == "px4":  # PX4 takes an AMSL altitude
+            home_amsl_m = self.view.home_amsl_m
+            takeoff_alt = math.nan if home_amsl_m is None else home_amsl_m + altitude_m
+        await self._command_long(mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan, math.nan, math.nan, takeoff_alt))
+        self._emit("taking_off", altitude_m=altitude_m)
+        await self._until(lambda: (self.view.relative_alt_m or 0.0) >= 0.9 * altitude_m)
+
+    async def _set_mode(self, custom_mode: int) -> None:
+        profile = self.view.profile
+        assert profile is not None
+        command, params = ap.set_mode_command(profile, custom_mode)
+        await self._command_long(command, params)
+
+    async def _command_long(self, command: int, params: tuple[float, ...]) -> None:
+        assert self.view.system_id is not None
+        await self.conn.command_long(self.view.system_id, command, params,
+                                     retry_rejected_for_s=self.config.command_retry_wall_s)
+
+    async def _hand_back(self, result: AgentResult) -> AgentResult:
+        """Leave the aircraft to its autopilot: LOITER (ArduPilot) or HOLD (PX4), if we had it."""
+        had_control = self._engaged and self.view.in_guided
+        self._engaged = False
+        self._streaming = False
+        profile = self.view.profile
+        if had_control and profile is not None:
+            name = profile.mode_name(profile.safe_mode)
+            try:
+                assert self.view.system_id is not None
+                command, params = ap.set_mode_command(profile, profile.safe_mode)
+                await self.conn.command_long(self.view.system_id, command, params, attempts=3)
+                self._emit("handed_back", mode=name)
+            except (CommandRejected, LinkError) as exc:
+                self.log.error("could not hand back to %s: %s", name, exc)
+                self._emit("hand_back_failed", mode=name, reason=str(exc))
+        self._emit("stopped", outcome=result.outcome, reason=result.reason)
+        return result
+
+
+class _EngageFailed(Exception):
+    pass
+
+
+def _wall_s() -> float:
+    return asyncio.get_running_loop().time()
+
+
+def _finite(record: dict[str, Any]) -> dict[str, Any]:
+    """NaN and infinities are not JSON; they become null."""
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in record.items()}
+
+
+def _json_default(value: object) -> object:
+    if isinstance(value, bytes):
+        return value.hex()
+    return str(value)

@@ -1,0 +1,170 @@
+"""The ``run`` and ``trigger`` subcommands, for the composition root to mount.
+
+User mistakes (a bad URL, a missing or invalid file, a bad key) end in one line on stderr
+and exit status 2, never a traceback; a run that flew but did not get an assignment exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
+import sys
+from collections.abc import Iterator
+from typing import IO, Any
+
+from ata_companion.errors import AtaError
+
+__all__ = ["add_run_parser", "add_trigger_parser", "run_command", "trigger_command"]
+
+EXIT_USAGE = 2
+LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
+
+
+def add_run_parser(subparsers: Any) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "run", help="fly one aircraft: wait for the trigger, run ATA, report the assignment",
+        description="Run the ATA agent for one aircraft on its companion computer.",
+    )
+    parser.add_argument("--connect", required=True, metavar="URL",
+                        help="autopilot link: udpin:0.0.0.0:14540, udpout:HOST:PORT, tcp:HOST:PORT, serial:/dev/ttyAMA0:921600")
+    parser.add_argument("--radar", required=True, metavar="URL", help="radar track stream (OBSTACLE_DISTANCE_3D), same URL forms")
+    parser.add_argument("--config", required=True, metavar="FILE", help="mission file (YAML)")
+    parser.add_argument("--events", metavar="FILE", default="-", help="JSON-lines event log (default: stdout)")
+    parser.add_argument("--signing-key", metavar="FILE", help="accept only triggers MAVLink2-signed with this 32-byte key")
+    parser.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
+                        help="MAVLink stack (mavsdk: PX4 only, needs the mavsdk package)")
+    parser.add_argument("--system-id", type=int, metavar="N", help="aircraft system id (default: learnt from the autopilot)")
+    parser.add_argument("--setpoint-rate", type=float, default=10.0, metavar="HZ", help="setpoint rate in autopilot time (default 10)")
+    parser.add_argument("--altitude-m", type=float, metavar="M", help="this aircraft's altitude layer above home (default: keep its altitude)")
+    parser.add_argument("--exit-when-done", action="store_true", help="hand back to the autopilot and exit once on station or failed")
+    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    parser.set_defaults(func=run_command)
+    return parser
+
+
+def add_trigger_parser(subparsers: Any) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "trigger", help="broadcast the start (mission hash, t0 in GPS time) to the fleet",
+        description="Send the one ATA broadcast: the mission's hash and the start time t0.",
+    )
+    parser.add_argument("--connect", required=True, metavar="URL", help="ground station link, e.g. udpout:127.0.0.1:14400")
+    parser.add_argument("--config", required=True, metavar="FILE", help="mission file (YAML)")
+    parser.add_argument("--start-in", type=float, default=10.0, metavar="SECONDS",
+                        help="t0 = the autopilots' GPS time now + SECONDS (autopilot time; default 10)")
+    parser.add_argument("--signing-key", metavar="FILE", help="MAVLink2-sign the trigger with this 32-byte key")
+    parser.add_argument("--wait", type=float, default=15.0, metavar="SECONDS", help="how long to wait for an autopilot's GPS time")
+    parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    parser.set_defaults(func=trigger_command)
+    return parser
+
+
+def _fail(message: str) -> int:
+    print(f"ata-companion: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _setup_logging(level: str) -> None:
+    logging.basicConfig(level=getattr(logging, level), format=LOG_FORMAT, stream=sys.stderr)
+
+
+@contextlib.contextmanager
+def _events_stream(path: str) -> Iterator[IO[str]]:
+    if path == "-":
+        yield sys.stdout
+        return
+    try:
+        stream = open(path, "a", encoding="utf-8")
+    except OSError as exc:
+        raise _UsageError(f"cannot open the events file {path}: {exc.strerror}") from None
+    with stream:
+        yield stream
+
+
+class _UsageError(Exception):
+    pass
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``ata-companion run``: returns 0 when assigned (or stopped cleanly), 1 if not, 2 on misuse."""
+    from ata_companion.agent import AgentConfig
+    from ata_companion.link.transport import parse_url
+    from ata_companion.link.trigger import load_signing_key
+    from ata_companion.mission import load_mission
+
+    _setup_logging(args.log_level)
+    try:
+        mission = load_mission(args.config)
+        link_url = parse_url(args.connect)
+        radar_url = parse_url(args.radar)
+        key = load_signing_key(args.signing_key) if args.signing_key else None
+        config = AgentConfig(setpoint_rate_hz=args.setpoint_rate, system_id=args.system_id,
+                             altitude_m=args.altitude_m, exit_when_done=args.exit_when_done)
+    except (AtaError, ValueError) as exc:
+        return _fail(str(exc))
+    try:
+        with _events_stream(args.events) as stream:
+            return asyncio.run(_run(args.backend, mission, link_url, radar_url, key, config, stream))
+    except (_UsageError, AtaError) as exc:
+        return _fail(str(exc))
+
+
+async def _run(backend: str, mission: Any, link_url: Any, radar_url: Any, key: bytes | None,
+               config: Any, stream: IO[str]) -> int:
+    from ata_companion.agent import Agent, JsonLinesSink
+    from ata_companion.link.transport import open_transport
+
+    events = JsonLinesSink(stream)
+    if backend == "mavsdk":
+        from ata_companion.link.mavsdk_backend import MavsdkAgent
+
+        radar = await open_transport(radar_url)
+        runner: Any = MavsdkAgent(mission, str(link_url), radar, config=config, events=events, signing_key=key)
+    else:
+        link = await open_transport(link_url)
+        radar = await open_transport(radar_url)
+        runner = Agent(mission, link, radar, config=config, events=events, signing_key=key)
+    loop = asyncio.get_running_loop()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(signum, runner.stop)
+    result = await runner.run()
+    return result.exit_code
+
+
+def trigger_command(args: argparse.Namespace) -> int:
+    """``ata-companion trigger``: 0 once sent, 1 if no autopilot time was heard, 2 on misuse."""
+    from ata_companion.link.transport import parse_url
+    from ata_companion.link.trigger import load_signing_key
+    from ata_companion.mission import load_mission
+
+    _setup_logging(args.log_level)
+    try:
+        mission = load_mission(args.config)
+        url = parse_url(args.connect)
+        key = load_signing_key(args.signing_key) if args.signing_key else None
+        if not args.start_in >= 0.0:
+            raise ValueError(f"--start-in must be >= 0, not {args.start_in}")
+    except (AtaError, ValueError) as exc:
+        return _fail(str(exc))
+    try:
+        trigger = asyncio.run(_trigger(url, mission.hash_bytes, args.start_in, key, args.wait))
+    except AtaError as exc:
+        print(f"ata-companion: {exc}", file=sys.stderr)
+        return 1
+    print(f"trigger {trigger.trigger_id:08x} sent: mission {mission.hash_bytes.hex()[:12]}, t0 = {trigger.t0_gps_s:.3f} (GPS)")
+    return 0
+
+
+async def _trigger(url: Any, mission_hash: bytes, start_in_s: float, key: bytes | None, wait_s: float) -> Any:
+    from ata_companion.link.transport import open_transport
+    from ata_companion.link.trigger import send_trigger
+
+    transport = await open_transport(url)
+    try:
+        return await send_trigger(transport, mission_hash, start_in_s, signing_key=key, wait_s=wait_s)
+    finally:
+        await asyncio.sleep(0.05)  # let the datagrams leave before the socket closes
+        transport.close()
