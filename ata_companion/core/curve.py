@@ -377,6 +377,15 @@ class ClosedCurve:
         cross = np.where(side < 0.0, -dist, dist)
         return s, cross, dist
 
+    def project_frames(
+        self, xs_m: np.ndarray, ys_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised :meth:`project`: arrays of s, cross-track, tangent heading and curvature."""
+        s, cross, _ = self._project_arrays(np.asarray(xs_m, dtype=float), np.asarray(ys_m, dtype=float))
+        heading = self._heading_unwrapped(s)
+        heading = np.arctan2(np.sin(heading), np.cos(heading))
+        return s, cross, heading, self.curvatures_at(s)
+
     def project(self, x_m: float, y_m: float) -> Projection:
         """The closest point of the curve to (x, y), with the curve's frame there."""
         s, cross, dist = self._project_arrays(np.array([x_m]), np.array([y_m]))
