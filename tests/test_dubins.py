@@ -80,6 +80,14 @@ def test_pose_at_and_curvature():
     assert mid.heading_rad == pytest.approx(t)  # a left arc of radius 1 turns by its length
 
 
+def test_curvature_skips_empty_segments():
+    path = shortest_path(Pose(0, 0, 0), Pose(10, 0, 0), 1.0)  # LSL with empty turns
+    assert path.segments_m[0] == 0.0
+    assert path.curvature_at(0.0) == 0.0
+    assert path.curvature_at(10.0) == 0.0
+    assert path.pose_at(10.0) == Pose(10.0, 0.0, 0.0)
+
+
 def test_duration():
     path = shortest_path(Pose(0, 0, 0), Pose(10, 0, 0), 1.0)
     assert path.duration_s(2.0) == pytest.approx(5.0)

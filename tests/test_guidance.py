@@ -10,7 +10,7 @@ from ata_companion.core import geometry
 from ata_companion.core.config import VehicleLimits
 from ata_companion.core.curve import ClosedCurve, Projection
 from ata_companion.core.dubins import shortest_length_m, shortest_path
-from ata_companion.core.guidance import choose_entry, follow_path, track_curve
+from ata_companion.core.guidance import choose_entry, entry_path, follow_path, track_curve
 from ata_companion.core.types import OwnState, Pose
 
 CONFIGS = Path(__file__).resolve().parents[1] / "mission_configs"
@@ -168,7 +168,7 @@ def test_follow_path_reaches_the_end(q1, limits, rho):
     worst = 0.0
     for k in range(int(2 * path.duration_s(speed) / DT_S) + 50):
         own = OwnState(k * DT_S, float(x[0]), float(y[0]), float(th[0]), speed)
-        cmd = follow_path(path, own, speed, limits, progress)
+        cmd = follow_path(path, progress, own, speed, limits)
         assert cmd.progress_m >= progress
         progress = cmd.progress_m
         if cmd.done:
@@ -184,3 +184,24 @@ def test_follow_path_reaches_the_end(q1, limits, rho):
     assert math.hypot(x[0] - end.x_m, y[0] - end.y_m) < 3.0
     assert math.cos(th[0] - end.heading_rad) > math.cos(math.radians(5.0))
     assert worst < 3.0
+
+
+def test_follow_path_unpacks():
+    path = shortest_path(Pose(0.0, 0.0, 0.0), Pose(500.0, 0.0, 0.0), 112.0)
+    setpoint, progress, done = follow_path(path, 0.0, OwnState(0.0, 0.0, 0.0, 0.0, 18.0), 18.0, PLANE)
+    assert setpoint.yaw_rate_rad_s == pytest.approx(0.0, abs=1e-9)
+    assert progress == pytest.approx(0.0, abs=1e-9)
+    assert not done
+
+
+def test_entry_path_prefers_paths_inside_the_area():
+    area = [(-1000.0, -1000.0), (1000.0, -1000.0), (1000.0, 1000.0), (-1000.0, 1000.0)]
+    curve = ClosedCurve.from_polygon(geometry.circle((0.0, 0.0), 600.0), 1)
+    # Near the east edge, flying north along it: turning right (shortest to some way points)
+    # would cross the edge.
+    own = Pose(880.0, -300.0, math.pi / 2)
+    inside = entry_path(curve, own, 112.0, area)
+    pts = inside.sample(5.0)
+    assert np.all(np.abs(pts[:, :2]) < 1000.0)
+    assert inside.length_m >= choose_entry(curve, own, 112.0)[1].length_m
+    assert entry_path(curve, own, 112.0) == choose_entry(curve, own, 112.0)[1]

@@ -144,15 +144,25 @@ class DubinsPath:
         return self.pose_at(self.length_m)
 
     def _segment_at(self, s_m: float) -> tuple[int, float, tuple[float, float, float]]:
-        """Index of the segment holding ``s_m``, the offset into it, and its start configuration."""
+        """Index of the segment holding ``s_m``, the offset into it, and its start configuration.
+
+        At a junction the segment that starts there wins, and zero-length segments are never
+        chosen (an LSL that is really a straight line has no curvature), except that the end
+        of the path belongs to its last non-empty segment.
+        """
         x, y, th = self.start.x_m, self.start.y_m, self.start.heading_rad
         remaining = s_m
+        last: tuple[int, float, tuple[float, float, float]] | None = None
         for i, (kind, seg) in enumerate(zip(self.word, self.segments_m)):
-            if remaining <= seg or i == 2:
-                return i, remaining, (x, y, th)
+            if seg > 0.0:
+                if remaining < seg:
+                    return i, remaining, (x, y, th)
+                last = (i, remaining, (x, y, th))
             x, y, th = _advance(x, y, th, kind, seg, self.rho_m)
             remaining -= seg
-        raise AssertionError("unreachable")
+        if last is None:  # a zero-length path
+            return 0, 0.0, (self.start.x_m, self.start.y_m, self.start.heading_rad)
+        return last
 
     def pose_at(self, s_m: float) -> Pose:
         """The configuration after flying ``s_m`` metres, clamped to [0, length]."""

@@ -18,7 +18,13 @@ returned.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
 
 from ata_companion.core.config import VehicleLimits
 from ata_companion.core.curve import ClosedCurve, Projection
@@ -127,9 +133,11 @@ class PathProjection:
     distance_m: float
 
 
-@dataclass(frozen=True, slots=True)
-class PathCommand:
-    """One tick of :func:`follow_path`: the setpoint, the new progress and whether it is done."""
+class PathCommand(NamedTuple):
+    """One tick of :func:`follow_path`: the setpoint, the new progress and whether it is done.
+
+    A named tuple so callers can unpack ``setpoint, progress, done = follow_path(...)``.
+    """
 
     setpoint: Setpoint
     progress_m: float
@@ -209,10 +217,10 @@ def project_on_path(path: DubinsPath, x_m: float, y_m: float, progress_m: float 
 
 def follow_path(
     path: DubinsPath,
+    progress_m: float,
     own: OwnState,
     speed_m_s: float,
     limits: VehicleLimits,
-    progress_m: float = 0.0,
     gains: TrackingGains = DEFAULT_GAINS,
 ) -> PathCommand:
     """Fly a Dubins path with the same law as the curves; ``done`` once its end is reached.
@@ -249,11 +257,40 @@ def choose_entry(
     ties go to the lowest arc length, so the choice is deterministic.
     """
     spacing = waypoint_spacing_m if waypoint_spacing_m is not None else max(10.0, 0.5 * rho_m)
-    best_wp: Pose | None = None
-    best_len = math.inf
-    for wp in curve.waypoints(spacing):
-        length = shortest_length_m(own_pose, wp, rho_m)
-        if length < best_len:
-            best_len, best_wp = length, wp
-    assert best_wp is not None  # waypoints() always returns at least one
+    best_wp = _entry_candidates(curve, own_pose, rho_m, spacing)[0][2]
     return best_wp, shortest_path(own_pose, best_wp, rho_m)
+
+
+def _entry_candidates(curve: ClosedCurve, own_pose: Pose, rho_m: float, spacing_m: float) -> list[tuple[float, int, Pose]]:
+    return sorted(
+        (shortest_length_m(own_pose, wp, rho_m), index, wp) for index, wp in enumerate(curve.waypoints(spacing_m))
+    )
+
+
+def entry_path(
+    curve: ClosedCurve,
+    own_pose: Pose,
+    rho_m: float,
+    area_m: Sequence[Sequence[float]] | Polygon | None = None,
+    waypoint_spacing_m: float | None = None,
+    sample_step_m: float = 10.0,
+) -> DubinsPath:
+    """Step 2's path onto the curve, preferring one that stays inside the mission area.
+
+    Candidates are tried shortest first and the first whose samples (every ``sample_step_m``)
+    all lie in ``area_m`` wins. From a start near the edge, facing out, every path must leave
+    the area for a moment; then the shortest path overall is returned. Without an area this
+    is :func:`choose_entry`'s path.
+    """
+    spacing = waypoint_spacing_m if waypoint_spacing_m is not None else max(10.0, 0.5 * rho_m)
+    candidates = _entry_candidates(curve, own_pose, rho_m, spacing)
+    shortest = shortest_path(own_pose, candidates[0][2], rho_m)
+    if area_m is None:
+        return shortest
+    area = area_m if isinstance(area_m, Polygon) else Polygon([(float(x), float(y)) for x, y in area_m])
+    for _, _, wp in candidates:
+        path = shortest_path(own_pose, wp, rho_m)
+        pts = path.sample(sample_step_m)
+        if bool(np.all(shapely.contains_xy(area, pts[:, 0], pts[:, 1]))):
+            return path
+    return shortest
