@@ -1,0 +1,54 @@
+"""Local ENU metres to WGS-84 latitude/longitude, exact and cheap for a batch of aircraft.
+
+The same conversion as ``pymap3d.enu2geodetic`` (tangent plane at the mission origin, then
+ECEF, then geodetic), written for arrays of a few dozen points where the library's per-call
+overhead would dominate the simulator's budget. Tests check it against pymap3d.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+WGS84_A_M = 6378137.0
+WGS84_F = 1.0 / 298.257223563
+WGS84_E2 = WGS84_F * (2.0 - WGS84_F)
+WGS84_B_M = WGS84_A_M * (1.0 - WGS84_F)
+_EP2 = (WGS84_A_M**2 - WGS84_B_M**2) / WGS84_B_M**2
+
+
+class LocalFrame:
+    """The tangent plane at a geodetic origin (degrees, metres above the ellipsoid)."""
+
+    def __init__(self, lat_deg: float, lon_deg: float, alt_m: float) -> None:
+        self.lat_deg = lat_deg
+        self.lon_deg = lon_deg
+        self.alt_m = alt_m
+        phi = math.radians(lat_deg)
+        lam = math.radians(lon_deg)
+        sp, cp, sl, cl = math.sin(phi), math.cos(phi), math.sin(lam), math.cos(lam)
+        n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sp * sp)
+        self._origin_ecef = np.array([(n + alt_m) * cp * cl, (n + alt_m) * cp * sl, (n * (1 - WGS84_E2) + alt_m) * sp])
+        # Columns: the ECEF directions of east, north, up.
+        self._rotation = np.array([[-sl, -sp * cl, cp * cl], [cl, -sp * sl, cp * sl], [0.0, cp, sp]])
+
+    def to_geodetic(
+        self, east_m: np.ndarray, north_m: np.ndarray, up_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(lat_deg, lon_deg, alt_m) of ENU points; Bowring's method, two iterations (< 1e-9 deg)."""
+        enu = np.stack([np.asarray(east_m, float), np.asarray(north_m, float), np.asarray(up_m, float)])
+        x, y, z = self._rotation @ enu + self._origin_ecef[:, None]
+        p = np.hypot(x, y)
+        lon = np.arctan2(y, x)
+        theta = np.arctan2(z * WGS84_A_M, p * WGS84_B_M)
+        lat = np.arctan2(z + _EP2 * WGS84_B_M * np.sin(theta) ** 3, p - WGS84_E2 * WGS84_A_M * np.cos(theta) ** 3)
+        for _ in range(2):
+            sin_lat = np.sin(lat)
+            n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat)
+            alt = p / np.cos(lat) - n
+            lat = np.arctan2(z, p * (1.0 - WGS84_E2 * n / (n + alt)))
+        sin_lat = np.sin(lat)
+        n = WGS84_A_M / np.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat)
+        alt = p * np.cos(lat) + (z + WGS84_E2 * n * sin_lat) * sin_lat - n
+        return np.degrees(lat), np.degrees(lon), alt

@@ -1,0 +1,601 @@
+"""The asyncio shell: a simulated clock, the pure world, N autopilots and their UDP links.
+
+Ports (defaults; docs/wire.md is the contract):
+
+- aircraft i (system id i+1) sends its autopilot traffic from an ephemeral port to
+  127.0.0.1:``base_port``+i (14540+i), as PX4 SITL does; replies to that source port reach it;
+- its radar feed (OBSTACLE_DISTANCE_3D, component 196) goes to 127.0.0.1:``radar_base_port``+i;
+- one ground-station socket listens on 127.0.0.1:``gcs_port`` (14400) for the whole fleet:
+  a GCS connects with ``udpout:127.0.0.1:14400`` and from then on receives every aircraft's
+  traffic; broadcasts it sends are forwarded, bytes unchanged, to every companion link.
+
+Time: the simulation advances in fixed ticks of simulated time (``tick_hz``); at speed-up X
+a tick is released every 1/(X tick_hz) wall seconds, or as fast as possible for X = inf.
+Everything an aircraft says is stamped with simulated time; link latency and jitter are
+also simulated time, so a run is the same at any speed-up up to what the clients see.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import all as mavlink
+
+from sitl.config import SitlMission
+from sitl.geodesy import LocalFrame
+from sitl.profiles import make_profile
+from sitl.vehicle import (
+    LINK_COMPANION,
+    LINK_GCS,
+    AircraftState,
+    Home,
+    Timing,
+    Vehicle,
+    VehicleLimits,
+)
+from sitl.world import AirframeParams, FleetDynamics, GpsModel, Radar, WindModel, scatter
+
+log = logging.getLogger("sitl")
+
+RADAR_COMPONENT_ID = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
+NO_TRACK_ID = 65535
+GRAVITY_M_S2 = 9.80665
+COPTER_MAX_LATERAL_FRACTION = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class LinkFaults:
+    """Transport faults of one kind of link, in simulated time."""
+
+    loss_probability: float = 0.0
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+
+    @property
+    def any(self) -> bool:
+        return self.loss_probability > 0.0 or self.latency_s > 0.0 or self.jitter_s > 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class SitlOptions:
+    """Everything the simulator needs besides the mission. Units in the names."""
+
+    vehicles: int = 4
+    seed: int = 0
+    speedup: float = 1.0
+    autopilot: str = "ardupilot"
+    frame: str | None = None
+    base_port: int = 14540
+    radar_base_port: int = 14740
+    gcs_port: int = 14400
+    gcs_outputs: tuple[tuple[str, int], ...] = ()
+    host: str = "127.0.0.1"
+    tick_hz: float = 50.0
+    start: str = "air"
+    noise: bool | None = None
+    companion_faults: LinkFaults = LinkFaults()
+    radar_faults: LinkFaults = LinkFaults()
+    gps_dropout_probability: float = 0.0
+    radar_miss_probability: float | None = None
+    radar_false_tracks_per_scan: float = 0.0
+    wind_m_s: tuple[float, float] = (0.0, 0.0)
+    gust_sigma_m_s: float = 0.0
+    failures_s: tuple[tuple[int, float], ...] = ()  # (system id, simulated time)
+    speed_lag_s: float = 0.0
+    yaw_rate_lag_s: float = 0.0
+    gps_epoch_us: int | None = None
+    estimator_delay_s: float = 4.0
+    gps_time_delay_s: float = 2.5
+
+
+@dataclass(slots=True)
+class _Outbox:
+    """Messages packed for one (aircraft, link) pair; one datagram per flush."""
+
+    codec: mavlink.MAVLink
+    chunks: list[bytes] = field(default_factory=list)
+
+
+class _Snapshot:
+    """Fleet telemetry for one tick, computed on first use (most ticks send no position)."""
+
+    def __init__(self, server: "SitlServer") -> None:
+        self._server = server
+        self._ready = False
+
+    def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        self._compute()
+        return object.__getattribute__(self, name)
+
+    def _compute(self) -> None:
+        if self._ready:
+            return
+        s = self._server
+        f = s.fleet
+        x, y, valid = s.gps.measure(f.x_m, f.y_m)
+        alt = s.altitudes_m()
+        lat, lon, _ = s.frame.to_geodetic(x, y, alt)
+        ve, vn = f.ground_velocity_m_s(s.wind_now_m_s)
+        yaw_rate_ned = -f.yaw_rate_rad_s
+        self.lat_e7 = np.rint(lat * 1e7).astype(np.int64).tolist()
+        self.lon_e7 = np.rint(lon * 1e7).astype(np.int64).tolist()
+        self.north_m = (y - s.home_y_m).tolist()
+        self.east_m = (x - s.home_x_m).tolist()
+        self.vn_m_s = vn.tolist()
+        self.ve_m_s = ve.tolist()
+        self.yaw_ned_rad = np.mod(math.pi / 2.0 - f.heading_rad, 2.0 * math.pi).tolist()
+        self.yaw_rate_ned_rad_s = yaw_rate_ned.tolist()
+        self.roll_rad = np.arctan(f.speed_m_s * yaw_rate_ned / GRAVITY_M_S2).tolist()
+        self.airspeed_m_s = f.speed_m_s.tolist()
+        self.gps_valid = valid.tolist()
+        self._ready = True
+
+
+class _Endpoint(asyncio.DatagramProtocol):
+    def __init__(self, on_datagram: Callable[[bytes, tuple], None]) -> None:
+        self.on_datagram = on_datagram
+        self.transport: asyncio.DatagramTransport | None = None
+
+    def connection_made(self, transport) -> None:
+        self.transport = transport
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        self.on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        # Nobody listening on a companion port yet (ICMP port unreachable): as a real
+        # autopilot, keep talking into the void.
+        pass
+
+
+def _parser() -> mavlink.MAVLink:
+    codec = mavlink.MAVLink(None)
+    codec.robust_parsing = True
+    return codec
+
+
+class SitlServer:
+    """The whole simulated fleet. ``tick()`` is synchronous; ``serve()`` runs it in real time."""
+
+    def __init__(self, mission: SitlMission, options: SitlOptions) -> None:
+        self.mission = mission
+        self.options = options
+        n = options.vehicles
+        frame_name = options.frame or mission.frame
+        self.profile = make_profile(options.autopilot, frame_name)
+        fixed_wing = frame_name == "plane"
+        noise = mission.noise if options.noise is None else options.noise
+        seeds = np.random.SeedSequence(options.seed).spawn(8)
+        rng_scatter, rng_radar, rng_gps, rng_wind, rng_boot, rng_link, rng_radar_link, _ = (
+            np.random.default_rng(s) for s in seeds
+        )
+        min_speed = mission.min_speed_m_s if fixed_wing else 0.0
+        self.params = AirframeParams(
+            min_speed_m_s=min_speed,
+            max_speed_m_s=mission.max_speed_m_s,
+            max_yaw_rate_rad_s=mission.max_yaw_rate_rad_s,
+            speed_lag_s=options.speed_lag_s,
+            yaw_rate_lag_s=options.yaw_rate_lag_s,
+            max_lateral_speed_m_s=0.0 if fixed_wing else mission.max_speed_m_s * COPTER_MAX_LATERAL_FRACTION,
+        )
+        x, y, heading = scatter(n, mission.scatter_enu_m, rng_scatter, min_separation_m=mission.min_separation_m)
+        airborne = options.start == "air"
+        speed = mission.cruise_speed_m_s if fixed_wing and airborne else 0.0
+        self.fleet = FleetDynamics(x, y, heading, speed, self.params)
+        self.fixed_wing = fixed_wing
+        self.home_x_m = x.copy()
+        self.home_y_m = y.copy()
+        self.frame = LocalFrame(mission.origin.lat_deg, mission.origin.lon_deg, mission.origin.alt_m)
+        self.gps = GpsModel(
+            sigma_m=mission.gps_sigma_m if noise else 0.0,
+            dropout_probability=options.gps_dropout_probability,
+            rng=rng_gps,
+        )
+        miss = options.radar_miss_probability
+        if miss is None:
+            miss = mission.radar_miss_probability if noise else 0.0
+        self.radar = Radar(
+            range_m=mission.radar_range_m,
+            range_sigma_m=mission.radar_sigma_m if noise else 0.0,
+            bearing_sigma_rad=(mission.radar_sigma_m / mission.radar_range_m) if noise else 0.0,
+            miss_probability=miss,
+            false_tracks_per_scan=options.radar_false_tracks_per_scan,
+            rng=rng_radar,
+        )
+        self.wind = WindModel(options.wind_m_s, options.gust_sigma_m_s, 5.0, rng_wind)
+        self.wind_now_m_s = np.asarray(options.wind_m_s, dtype=float) if fixed_wing else np.zeros(2)
+        self.now_s = 0.0
+        self.tick_s = 1.0 / options.tick_hz
+        self._tick_count = 0
+        self.radar_interval_s = 1.0 / mission.radar_rate_hz
+        self._next_radar_s = 0.0
+        epoch_us = options.gps_epoch_us if options.gps_epoch_us is not None else int(time.time() * 1e6)
+        limits = VehicleLimits(
+            min_speed_m_s=min_speed,
+            cruise_speed_m_s=mission.cruise_speed_m_s,
+            max_speed_m_s=mission.max_speed_m_s,
+            max_yaw_rate_rad_s=mission.max_yaw_rate_rad_s,
+            max_lateral_speed_m_s=self.params.max_lateral_speed_m_s,
+        )
+        home_lat, home_lon, _ = self.frame.to_geodetic(x, y, np.zeros(n))
+        self.vehicles: list[Vehicle] = []
+        for i in range(n):
+            timing = Timing(
+                boot_s=-float(rng_boot.uniform(5.0, 60.0)),
+                gps_time_ready_s=options.gps_time_delay_s + float(rng_boot.uniform(0.0, 1.0)),
+                estimator_ready_s=options.estimator_delay_s + float(rng_boot.uniform(0.0, 1.5)),
+            )
+            home = Home(float(home_lat[i]), float(home_lon[i]), mission.origin.alt_m, float(x[i]), float(y[i]))
+            vehicle = Vehicle(
+                system_id=i + 1,
+                profile=self.profile,
+                limits=limits,
+                home=home,
+                timing=timing,
+                gps_epoch_us=epoch_us,
+                telemetry_rate_hz=mission.telemetry_rate_hz,
+                cruise_alt_m=mission.altitude_m + i * mission.altitude_layer_m,
+                airborne=airborne,
+                gps_sigma_m=mission.gps_sigma_m if noise else 0.0,
+            )
+            vehicle.activate_link(LINK_COMPANION)
+            self.vehicles.append(vehicle)
+            if not airborne:
+                self.fleet.set_grounded(i, True)
+        self._failures = sorted((t, sysid) for sysid, t in options.failures_s)
+        for sysid, _t in options.failures_s:
+            if not 1 <= sysid <= n:
+                raise ValueError(f"--fail: system id {sysid} is not in 1..{n}")
+        self._link_rng = rng_link
+        self._radar_link_rng = rng_radar_link
+        self._events: list[tuple[float, int, Callable, tuple]] = []
+        self._event_seq = itertools.count()
+        self._pilot_queue: list[Callable[[], None]] = []
+        self._outboxes = [
+            [_Outbox(mavlink.MAVLink(None, i + 1, mavlink.MAV_COMP_ID_AUTOPILOT1)) for i in range(n)],
+            [_Outbox(mavlink.MAVLink(None, i + 1, mavlink.MAV_COMP_ID_AUTOPILOT1)) for i in range(n)],
+        ]
+        self._radar_codecs = [mavlink.MAVLink(None, i + 1, RADAR_COMPONENT_ID) for i in range(n)]
+        self._companion_parsers = [_parser() for _ in range(n)]
+        self._gcs_parser = _parser()
+        self._companion_endpoints: list[_Endpoint] = []
+        self._radar_endpoint: _Endpoint | None = None
+        self._gcs_endpoint: _Endpoint | None = None
+        self.gcs_peers: list[tuple[str, int]] = list(options.gcs_outputs)
+        if self.gcs_peers:
+            for v in self.vehicles:
+                v.activate_link(LINK_GCS)
+        self.stats = {"ticks": 0, "datagrams_out": 0, "bytes_out": 0, "overruns": 0}
+
+    # ------------------------------------------------------------------ public API
+
+    @property
+    def n(self) -> int:
+        return len(self.vehicles)
+
+    def altitudes_m(self) -> np.ndarray:
+        return np.array([v.alt_m for v in self.vehicles])
+
+    def companion_address(self, i: int) -> tuple[str, int]:
+        return (self.options.host, self.options.base_port + i)
+
+    def radar_address(self, i: int) -> tuple[str, int]:
+        return (self.options.host, self.options.radar_base_port + i)
+
+    def pilot_set_mode(self, system_id: int, mode_name: str) -> None:
+        """The pilot's mode switch (RC override). Applied at the next tick."""
+        vehicle = self._vehicle(system_id)
+        if mode_name not in vehicle.profile.modes:
+            raise ValueError(f"unknown mode {mode_name!r}; known: {', '.join(vehicle.profile.modes)}")
+        self._pilot_queue.append(lambda: vehicle.pilot_set_mode(mode_name, self.now_s))
+
+    def fail(self, system_id: int) -> None:
+        """Aircraft goes silent (and leaves the sky) at the next tick."""
+        self._vehicle(system_id)
+        self._pilot_queue.append(lambda: self._fail_now(system_id))
+
+    def true_state(self, system_id: int) -> dict[str, float]:
+        i = system_id - 1
+        f = self.fleet
+        v = self.vehicles[i]
+        return {
+            "t_s": self.now_s,
+            "x_m": float(f.x_m[i]),
+            "y_m": float(f.y_m[i]),
+            "heading_rad": float(f.heading_rad[i]),
+            "speed_m_s": float(f.speed_m_s[i]),
+            "yaw_rate_rad_s": float(f.yaw_rate_rad_s[i]),
+            "alt_m": v.alt_m,
+            "armed": v.armed,
+            "mode": v.mode_name,
+            "alive": bool(f.alive[i]),
+        }
+
+    def _vehicle(self, system_id: int) -> Vehicle:
+        if not 1 <= system_id <= self.n:
+            raise ValueError(f"system id {system_id} is not in 1..{self.n}")
+        return self.vehicles[system_id - 1]
+
+    def _fail_now(self, system_id: int) -> None:
+        self.vehicles[system_id - 1].fail()
+        self.fleet.fail(system_id - 1)
+        log.info("aircraft %d failed at t=%.2f s", system_id, self.now_s)
+
+    # ------------------------------------------------------------------ sockets
+
+    async def open(self) -> None:
+        loop = asyncio.get_running_loop()
+        host = self.options.host
+        for i in range(self.n):
+            endpoint = _Endpoint(lambda data, addr, i=i: self._on_companion_datagram(i, data, addr))
+            await loop.create_datagram_endpoint(lambda e=endpoint: e, local_addr=(host, 0))
+            self._companion_endpoints.append(endpoint)
+        self._radar_endpoint = _Endpoint(lambda data, addr: None)
+        await loop.create_datagram_endpoint(lambda: self._radar_endpoint, local_addr=(host, 0))
+        self._gcs_endpoint = _Endpoint(self._on_gcs_datagram)
+        await loop.create_datagram_endpoint(lambda: self._gcs_endpoint, local_addr=(host, self.options.gcs_port))
+
+    def close(self) -> None:
+        for endpoint in [*self._companion_endpoints, self._radar_endpoint, self._gcs_endpoint]:
+            if endpoint is not None and endpoint.transport is not None:
+                endpoint.transport.close()
+
+    def _send(self, endpoint: _Endpoint | None, data: bytes, addr: tuple[str, int]) -> None:
+        if endpoint is None or endpoint.transport is None or endpoint.transport.is_closing():
+            return
+        endpoint.transport.sendto(data, addr)
+        self.stats["datagrams_out"] += 1
+        self.stats["bytes_out"] += len(data)
+
+    def _through(self, faults: LinkFaults, rng: np.random.Generator, action: Callable, *args) -> None:
+        """Deliver ``action(*args)`` now, later, or never, as the link's faults say."""
+        if not faults.any:
+            action(*args)
+            return
+        if faults.loss_probability > 0.0 and rng.random() < faults.loss_probability:
+            return
+        delay_s = faults.latency_s + (faults.jitter_s * rng.random() if faults.jitter_s > 0.0 else 0.0)
+        if delay_s <= 0.0:
+            action(*args)
+            return
+        heapq.heappush(self._events, (self.now_s + delay_s, next(self._event_seq), action, args))
+
+    def _to_companion(self, i: int, data: bytes) -> None:
+        self._through(
+            self.options.companion_faults,
+            self._link_rng,
+            self._send,
+            self._companion_endpoints[i] if self._companion_endpoints else None,
+            data,
+            self.companion_address(i),
+        )
+
+    def _to_gcs(self, data: bytes) -> None:
+        for peer in self.gcs_peers:
+            self._send(self._gcs_endpoint, data, peer)
+
+    # ------------------------------------------------------------------ incoming
+
+    def _on_companion_datagram(self, i: int, data: bytes, addr) -> None:
+        self._through(self.options.companion_faults, self._link_rng, self._companion_input, i, data)
+
+    def _companion_input(self, i: int, data: bytes) -> None:
+        vehicle = self.vehicles[i]
+        if vehicle.failed:
+            return
+        messages = self._companion_parsers[i].parse_buffer(data) or []
+        for msg in messages:
+            if msg.get_type() == "BAD_DATA":
+                continue
+            target = getattr(msg, "target_system", None)
+            component = getattr(msg, "target_component", 0)
+            local = target in (None, 0) or (target == vehicle.system_id and component in (0, 1))
+            if local:
+                replies = vehicle.handle(msg, LINK_COMPANION, self.now_s)
+                if replies:
+                    self._to_companion(i, self._pack(LINK_COMPANION, i, replies))
+            if self.gcs_peers and (target in (None, 0) or target != vehicle.system_id):
+                self._to_gcs(msg.get_msgbuf())
+
+    def _on_gcs_datagram(self, data: bytes, addr) -> None:
+        if addr not in self.gcs_peers:
+            self.gcs_peers.append(addr)
+            log.info("ground station at %s:%d", *addr)
+            for v in self.vehicles:
+                v.activate_link(LINK_GCS)
+        messages = self._gcs_parser.parse_buffer(data) or []
+        for msg in messages:
+            if msg.get_type() == "BAD_DATA":
+                continue
+            target = getattr(msg, "target_system", None)
+            component = getattr(msg, "target_component", 0)
+            raw = bytes(msg.get_msgbuf())
+            for i, vehicle in enumerate(self.vehicles):
+                if vehicle.failed:
+                    continue
+                if target in (None, 0):
+                    replies = vehicle.handle(msg, LINK_GCS, self.now_s)
+                    self._to_companion(i, raw)
+                elif target == vehicle.system_id:
+                    replies = vehicle.handle(msg, LINK_GCS, self.now_s) if component in (0, 1) else []
+                    if component not in (0, 1):
+                        self._to_companion(i, raw)
+                else:
+                    continue
+                if replies:
+                    self._to_gcs(self._pack(LINK_GCS, i, replies))
+
+    def _pack(self, link: int, i: int, messages: list) -> bytes:
+        codec = self._outboxes[link][i].codec
+        return b"".join(m.pack(codec) for m in messages)
+
+    # ------------------------------------------------------------------ the tick
+
+    def tick(self) -> None:
+        """Advance the world by one tick of simulated time and emit what is due."""
+        dt = self.tick_s
+        self._tick_count += 1
+        self.now_s = self._tick_count * dt
+        now = self.now_s
+        while self._pilot_queue:
+            self._pilot_queue.pop(0)()
+        while self._failures and self._failures[0][0] <= now:
+            _t, sysid = self._failures.pop(0)
+            if not self.vehicles[sysid - 1].failed:
+                self._fail_now(sysid)
+        while self._events and self._events[0][0] <= now:
+            _due, _seq, action, args = heapq.heappop(self._events)
+            action(*args)
+        f = self.fleet
+        n = self.n
+        fwd = np.empty(n)
+        yaw_rate = np.empty(n)
+        lateral = np.empty(n)
+        xs, ys, hs, vs = f.x_m.tolist(), f.y_m.tolist(), f.heading_rad.tolist(), f.speed_m_s.tolist()
+        grounded = f.grounded
+        for i, vehicle in enumerate(self.vehicles):
+            fwd[i], yaw_rate[i], lateral[i] = vehicle.control(now, dt, AircraftState(xs[i], ys[i], hs[i], vs[i]))
+            if vehicle.on_ground != grounded[i]:
+                f.set_grounded(i, vehicle.on_ground)
+        f.command(fwd, yaw_rate, lateral)
+        if self.fixed_wing:
+            self.wind_now_m_s = self.wind.sample(dt)
+        f.step(dt, self.wind_now_m_s)
+        snapshot = _Snapshot(self)
+        gcs = bool(self.gcs_peers)
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.failed:
+                continue
+            out = vehicle.telemetry(now, LINK_COMPANION, snapshot, i)
+            if out:
+                self._to_companion(i, self._pack(LINK_COMPANION, i, out))
+            if gcs:
+                out = vehicle.telemetry(now, LINK_GCS, snapshot, i)
+                if out:
+                    self._to_gcs(self._pack(LINK_GCS, i, out))
+        if now + 1e-9 >= self._next_radar_s:
+            self._next_radar_s += self.radar_interval_s
+            self._radar_scan(now)
+        self.stats["ticks"] += 1
+
+    def _radar_scan(self, now: float) -> None:
+        f = self.fleet
+        visible = f.alive & ~f.grounded
+        offsets, ids = self.radar.scan_with_ids(f.x_m, f.y_m, visible)
+        max_range = self.mission.radar_range_m
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.failed:
+                continue
+            boot_ms = vehicle.time_boot_ms(now)
+            codec = self._radar_codecs[i]
+            tracks = offsets[i]
+            if tracks.shape[0] == 0:
+                data = mavlink.MAVLink_obstacle_distance_3d_message(
+                    boot_ms, mavlink.MAV_DISTANCE_SENSOR_RADAR, mavlink.MAV_FRAME_LOCAL_NED, NO_TRACK_ID,
+                    math.nan, math.nan, math.nan, 0.0, max_range,
+                ).pack(codec)
+            else:
+                data = b"".join(
+                    mavlink.MAVLink_obstacle_distance_3d_message(
+                        boot_ms, mavlink.MAV_DISTANCE_SENSOR_RADAR, mavlink.MAV_FRAME_LOCAL_NED, track_id,
+                        north, east, 0.0, 0.0, max_range,
+                    ).pack(codec)
+                    for (east, north), track_id in zip(tracks.tolist(), ids[i].tolist())
+                )
+            self._through(
+                self.options.radar_faults, self._radar_link_rng, self._send, self._radar_endpoint, data,
+                self.radar_address(i),
+            )
+
+    # ------------------------------------------------------------------ real time
+
+    async def serve(self, stop: asyncio.Event) -> None:
+        """Tick at ``speedup`` x real time until ``stop`` is set (sockets must be open)."""
+        loop = asyncio.get_running_loop()
+        speedup = self.options.speedup
+        wall0 = loop.time()
+        sim0 = self.now_s
+        while not stop.is_set():
+            self.tick()
+            if math.isinf(speedup):
+                await asyncio.sleep(0)
+                continue
+            delay = wall0 + (self.now_s - sim0) / speedup - loop.time()
+            if delay > 0.0:
+                await asyncio.sleep(delay)
+            else:
+                if delay < -0.25:
+                    # Cannot keep up: run slower than asked rather than bursting to catch up.
+                    self.stats["overruns"] += 1
+                    wall0, sim0 = loop.time(), self.now_s
+                await asyncio.sleep(0)
+
+
+class SitlThread:
+    """Run a server on its own event loop in a background thread (tests, notebooks).
+
+    ``with SitlThread(mission, options) as sitl: ...``; ``sitl.call(fn, *args)`` runs ``fn`` on
+    the server's thread and returns its result, so state can be read without races.
+    """
+
+    def __init__(self, mission: SitlMission, options: SitlOptions) -> None:
+        self.server = SitlServer(mission, options)
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._run, name="sitl", daemon=True)
+        self._started = threading.Event()
+        self._error: BaseException | None = None
+        self._stop: asyncio.Event | None = None
+
+    def _run(self) -> None:
+        asyncio.set_event_loop(self._loop)
+        try:
+            self._loop.run_until_complete(self._main())
+        except BaseException as exc:  # surfaced to the caller in start()/stop()
+            self._error = exc
+            self._started.set()
+
+    async def _main(self) -> None:
+        self._stop = asyncio.Event()
+        await self.server.open()
+        self._started.set()
+        try:
+            await self.server.serve(self._stop)
+        finally:
+            self.server.close()
+
+    def start(self) -> "SitlThread":
+        self._thread.start()
+        self._started.wait(10.0)
+        if self._error is not None:
+            raise self._error
+        return self
+
+    def call(self, fn: Callable, *args):
+        async def run():
+            return fn(*args)
+
+        return asyncio.run_coroutine_threadsafe(run(), self._loop).result(10.0)
+
+    def stop(self) -> None:
+        if self._stop is not None and self._thread.is_alive():
+            self._loop.call_soon_threadsafe(self._stop.set)
+        self._thread.join(10.0)
+        if not self._loop.is_closed() and not self._thread.is_alive():
+            self._loop.close()
+
+    def __enter__(self) -> "SitlThread":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
