@@ -386,7 +386,8 @@ class Agent:
                 self.conn.send(mavlink.MAVLink_heartbeat_message(
                     mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                     mavlink.MAV_STATE_ACTIVE, 3))
-                if self._last_fix_wall_s is None or _wall_s() - self._last_fix_wall_s > 2.0:
+                stale = self._last_fix_wall_s is None or _wall_s() - self._last_fix_wall_s > 2.0
+                if self.view.profile is not None and stale:
                     self._request_streams()  # ArduPilot streams nothing until asked
             await asyncio.sleep(1.0)
 
@@ -426,6 +427,8 @@ class Agent:
         try:
             if not await self._engage():
                 return await self._hand_back(AgentResult("stopped", reason="stopped while engaging"))
+        except _Stopped:
+            return await self._hand_back(AgentResult("stopped", reason="stopped while engaging"))
         except CommandRejected as exc:
             self._emit("failed", reason=f"could not take control: {exc}")
             return await self._hand_back(AgentResult("failed", reason=str(exc)))
@@ -528,7 +531,20 @@ class Agent:
     async def _command_long(self, command: int, params: tuple[float, ...]) -> None:
         assert self.view.system_id is not None
         await self.conn.command_long(self.view.system_id, command, params,
-                                     retry_rejected_for_s=self.config.command_retry_wall_s)
+                                     retry_rejected_for_s=self.config.command_retry_wall_s,
+                                     retry_wait=self._autopilot_sleep)
+
+    async def _autopilot_sleep(self, seconds: float) -> None:
+        """Wait ``seconds`` of autopilot time (or, if its clock stalls, of wall time)."""
+        start_s = self.view.time.now_s
+        deadline_wall_s = _wall_s() + seconds
+        if start_s is None:
+            await asyncio.sleep(seconds)
+            return
+        if self._stop.is_set():
+            raise _Stopped
+        await self._until(lambda: (self.view.time.now_s or start_s) - start_s >= seconds
+                          or _wall_s() >= deadline_wall_s and self._link_lost)
 
     async def _hand_back(self, result: AgentResult) -> AgentResult:
         """Leave the aircraft to its autopilot: LOITER (ArduPilot) or HOLD (PX4), if we had it."""
@@ -552,6 +568,10 @@ class Agent:
 
 class _EngageFailed(Exception):
     pass
+
+
+class _Stopped(Exception):
+    """Stop was asked while a command was being retried."""
 
 
 def _wall_s() -> float:

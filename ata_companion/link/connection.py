@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 
 from ata_companion.errors import CommandRejected, LinkError
 from ata_companion.link.codec import Codec, MAVLinkMessage, mavlink
@@ -78,14 +78,17 @@ class MavConnection:
         ack_timeout_s: float = 1.0,
         attempts: int = 5,
         retry_rejected_for_s: float = 0.0,
+        retry_wait: Callable[[float], Awaitable[None]] | None = None,
     ) -> MAVLinkMessage:
         """Send a COMMAND_LONG until it is acknowledged; return the accepting ACK.
 
         A lost frame or ACK is resent (``confirmation`` counts up) up to ``attempts`` times.
         A "not now" rejection is retried for ``retry_rejected_for_s`` seconds: GUIDED and
         arming are refused until the autopilot's estimator is ready, which takes a while
-        after boot. Anything else raises ``CommandRejected``. Waits are wall-clock: they
-        guard against a lost frame, not against the autopilot's simulated time.
+        after boot; between tries ``retry_wait(0.5)`` is awaited (the agent waits half a
+        second of *autopilot* time, so retries keep pace with a sped-up simulator). Anything
+        else raises ``CommandRejected``. ACK timeouts are wall-clock: they guard against a
+        lost frame, which is a matter of the network, not of the autopilot's clock.
         """
         p = list(params) + [0.0] * (7 - len(params))
         key = (target_system, command)
@@ -115,7 +118,7 @@ class MavConnection:
             if ack.result == mavlink.MAV_RESULT_ACCEPTED:
                 return ack
             if ack.result in RETRYABLE_RESULTS and loop.time() < give_up_at:
-                await asyncio.sleep(min(ack_timeout_s, 0.5))
+                await (retry_wait or asyncio.sleep)(0.5)
                 continue
             raise CommandRejected(command, int(last.result), f"command {command} rejected with result {last.result}")
 

@@ -279,3 +279,98 @@ class ScriptedMachine:
     def _to(self, new: str, now_s: float, reason: str) -> PhaseChanged:
         old, self.phase = self.phase, new
         return PhaseChanged(now_s, 1, old, new, reason)
+
+
+class ListSink:
+    """An event sink that keeps the records (for assertions)."""
+
+    def __init__(self) -> None:
+        self.records: list[dict[str, object]] = []
+
+    def emit(self, record: dict[str, object]) -> None:
+        self.records.append(record)
+
+    def names(self) -> list[str]:
+        return [str(r["event"]) for r in self.records]
+
+    def of(self, name: str) -> list[dict[str, object]]:
+        return [r for r in self.records if r["event"] == name]
+
+
+class AgentHarness:
+    """An agent wired to a ``FakeAutopilot`` and a radar feed over memory links.
+
+    ``await h.fly(seconds, dt_s)`` moves the autopilot's clock in steps of ``dt_s`` and lets
+    the agent react after each step (``burst`` steps at a time model a speed-up the agent
+    sees as bunched datagrams). Everything is driven by the test; nothing waits on a clock.
+    """
+
+    def __init__(self, mission: object, *, config: object | None = None, machine_factory: object = ScriptedMachine,
+                 signing_key: bytes | None = None, **autopilot: object) -> None:
+        from ata_companion.agent import Agent, AgentConfig
+
+        self.mission = mission
+        self.link_agent, self.link_ap = memory_pair_()
+        self.radar_agent, self.radar_ap = memory_pair_()
+        origin = mission.origin  # type: ignore[attr-defined]
+        frame = translate.LocalFrame(origin.lat_deg, origin.lon_deg, origin.alt_m)
+        self.ap = FakeAutopilot(self.link_ap, frame, **autopilot)  # type: ignore[arg-type]
+        self.events = ListSink()
+        self.agent = Agent(mission, self.link_agent, self.radar_agent,  # type: ignore[arg-type]
+                           config=config or AgentConfig(), events=self.events,  # type: ignore[arg-type]
+                           signing_key=signing_key, machine_factory=machine_factory)  # type: ignore[arg-type]
+        self.gcs = Codec(255, 190)
+        self.task: asyncio.Task[object] | None = None
+
+    def start(self) -> None:
+        self.task = asyncio.create_task(self.agent.run())
+
+    async def settle(self) -> None:
+        await settle(self.link_agent, self.link_ap, self.radar_agent)
+
+    async def fly(self, seconds: float, dt_s: float = 0.05, *, burst: int = 1,
+                  radar: list[tuple[float, float]] | None = None) -> None:
+        steps = round(seconds / dt_s)
+        for i in range(steps):
+            self.ap.advance(dt_s)
+            if radar is not None and i % 2 == 0:
+                self.radar_ap.send(self.ap.obstacle_scan(radar))
+            if (i + 1) % burst == 0:
+                await self.settle()
+            if self.task is not None and self.task.done():
+                return
+        await self.settle()
+
+    async def until(self, condition: object, *, seconds: float = 30.0, dt_s: float = 0.05) -> None:
+        """Fly until ``condition()`` holds; fail loudly if it does not within ``seconds``."""
+        for _ in range(round(seconds / dt_s)):
+            if condition():  # type: ignore[operator]
+                return
+            await self.fly(dt_s, dt_s)
+        raise AssertionError(f"condition not met within {seconds} s of autopilot time")
+
+    def trigger_frame(self, start_in_s: float = 2.0, *, trigger_id: int = 7, mission_hash: bytes | None = None,
+                      codec: Codec | None = None, t0_gps_s: float | None = None) -> bytes:
+        from ata_companion.link.trigger import Trigger, trigger_message
+
+        t0 = self.ap.gps_s + start_in_s if t0_gps_s is None else t0_gps_s
+        trigger = Trigger(t0, trigger_id, self.mission.hash_bytes if mission_hash is None else mission_hash)  # type: ignore[attr-defined]
+        return (codec or self.gcs).encode(trigger_message(trigger))
+
+    def send_trigger(self, start_in_s: float = 2.0, **kwargs: object) -> None:
+        self.link_ap.send(self.trigger_frame(start_in_s, **kwargs))  # type: ignore[arg-type]
+
+    async def finish(self, timeout_s: float = 10.0) -> object:
+        assert self.task is not None
+        self.agent.stop()
+        for _ in range(round(timeout_s / 0.05)):
+            if self.task.done():
+                break
+            await self.fly(0.05)
+        return await asyncio.wait_for(self.task, timeout_s)
+
+
+def memory_pair_() -> tuple[MemoryTransport, MemoryTransport]:
+    from ata_companion.link.transport import memory_pair
+
+    return memory_pair()
