@@ -38,14 +38,21 @@ def main() -> None:
     }
     for name, curve in curves.items():
         print(f"{name}: {len(curve.vertices_m)} vertices, length {curve.length_m:.0f} m")
+        minx, miny, maxx, maxy = curve.polygon.bounds
         for count in (1, 2, 10, 30):
             s = rng.uniform(0.0, curve.length_m, count)
-            pts = curve.points_at(s) + rng.normal(0.0, 30.0, (count, 2))
+            # Radar contacts of an aircraft on the curve: within ~150 m of it.
+            pts = curve.points_at(s) + rng.uniform(-150.0, 150.0, (count, 2))
             xs, ys = pts[:, 0].copy(), pts[:, 1].copy()
             us = _time_us(lambda: curve.project_many(xs, ys), 2000)
-            print(f"  project_many({count:2d} points): {us:7.1f} us/call")
+            far = np.column_stack([rng.uniform(minx, maxx, count), rng.uniform(miny, maxy, count)])
+            fx, fy = far[:, 0].copy(), far[:, 1].copy()
+            us_far = _time_us(lambda: curve.project_many(fx, fy), 1000)
+            print(f"  project_many({count:2d} points): {us:7.1f} us/call near the curve, {us_far:7.1f} anywhere inside")
         us = _time_us(lambda: curve.project(100.0, 50.0), 2000)
         print(f"  project(1 point, full frame): {us:7.1f} us/call")
+        us = _time_us(lambda: curve.project_frames(xs, ys), 2000)
+        print(f"  project_frames(30 points near, full frames): {us:7.1f} us/call")
 
 
 if __name__ == "__main__":

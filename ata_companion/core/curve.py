@@ -13,6 +13,7 @@ geometry alone, never by the order of the input vertices.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -140,6 +141,8 @@ class ClosedCurve:
         "_slope_ext",
         "_integral_ext",
         "_tree",
+        "_mid_list",
+        "_seg_start_list",
     )
 
     def __init__(
@@ -186,6 +189,9 @@ class ClosedCurve:
         self._length = length
         self._seg_packed = np.column_stack([xy, seg_vec, 1.0 / seg_len2])
         self._tree = cKDTree(xy)
+        # Python lists for the scalar paths: bisect on a list beats numpy's per-call overhead.
+        self._mid_list = self._mid_ext.tolist()
+        self._seg_start_list = seg_start.tolist()
         for arr in (xy, seg_vec, seg_len, seg_len2, seg_start, self._seg_packed, self._mid_ext, self._heading_ext, self._slope_ext, self._integral_ext):
             arr.setflags(write=False)
 
@@ -285,9 +291,20 @@ class ClosedCurve:
     def _heading_unwrapped(self, s_m: np.ndarray | float) -> np.ndarray:
         return np.interp(s_m, self._mid_ext, self._heading_ext)
 
+    def _heading_scalar(self, s: float) -> float:
+        mids = self._mid_list
+        j = min(max(bisect.bisect_right(mids, s) - 1, 0), len(mids) - 2)
+        return float(self._heading_ext[j] + self._slope_ext[j] * (s - mids[j]))
+
+    def _heading_integral_scalar(self, s: float) -> float:
+        mids = self._mid_list
+        j = min(max(bisect.bisect_right(mids, s) - 1, 0), len(mids) - 1)
+        ds = s - mids[j]
+        return float(self._integral_ext[j] + ds * (self._heading_ext[j] + 0.5 * self._slope_ext[j] * ds))
+
     def heading_at(self, s_m: float) -> float:
         """Tangent heading in the direction of travel, wrapped into (-pi, pi]."""
-        return _wrap_pi(float(self._heading_unwrapped(self.wrap_s(s_m))))
+        return _wrap_pi(self._heading_scalar(self.wrap_s(s_m)))
 
     def _heading_integral(self, s_m: np.ndarray) -> np.ndarray:
         j = np.clip(np.searchsorted(self._mid_ext, s_m, side="right") - 1, 0, len(self._mid_ext) - 1)
@@ -311,10 +328,15 @@ class ClosedCurve:
 
     def curvature_at(self, s_m: float) -> float:
         """Scalar :meth:`curvatures_at`: the feed-forward curvature at ``s_m``."""
-        return float(self.curvatures_at(np.array([s_m]))[0])
+        s = self.wrap_s(s_m)
+        w = self._window_m
+        ahead = self._heading_integral_scalar(s + w)
+        here = self._heading_integral_scalar(s)
+        behind = self._heading_integral_scalar(s - w)
+        return (ahead - 2.0 * here + behind) / (w * w)
 
     def _locate(self, s: float) -> tuple[int, float]:
-        i = int(np.searchsorted(self._seg_start, s, side="right")) - 1
+        i = bisect.bisect_right(self._seg_start_list, s) - 1
         i = min(max(i, 0), len(self._seg_len) - 1)
         return i, (s - float(self._seg_start[i])) / float(self._seg_len[i])
 
@@ -387,13 +409,35 @@ class ClosedCurve:
         return s, cross, heading, self.curvatures_at(s)
 
     def project(self, x_m: float, y_m: float) -> Projection:
-        """The closest point of the curve to (x, y), with the curve's frame there."""
-        s, cross, dist = self._project_arrays(np.array([x_m]), np.array([y_m]))
-        s0 = float(s[0])
+        """The closest point of the curve to (x, y), with the curve's frame there.
+
+        Same answer as :meth:`project_many` for one point, in plain Python after the KD-tree
+        query (numpy's per-operation overhead dominates for a single point).
+        """
+        n = len(self._seg_len)
+        _, near = self._tree.query((x_m, y_m), k=min(_PROJECT_NEIGHBOURS, n))
+        near_list = [int(i) for i in np.atleast_1d(near)]
+        best: tuple[float, int, float, float, float] | None = None
+        packed = self._seg_packed
+        for i in near_list + [i - 1 for i in near_list]:  # same candidate order as project_many
+            seg = i % n
+            ax, ay, dx, dy, inv_len2 = packed[seg].tolist()
+            rx, ry = x_m - ax, y_m - ay
+            t = min(max((rx * dx + ry * dy) * inv_len2, 0.0), 1.0)
+            ox, oy = rx - t * dx, ry - t * dy
+            d2 = ox * ox + oy * oy
+            if best is None or d2 < best[0]:
+                best = (d2, seg, t, dx * oy - dy * ox, 0.0)
+        assert best is not None
+        d2, seg, t, side, _ = best
+        s = self._seg_start_list[seg] + t * float(self._seg_len[seg])
+        if s >= self._length:
+            s -= self._length
+        dist = math.sqrt(d2)
         return Projection(
-            s_m=s0,
-            cross_track_m=float(cross[0]),
-            heading_rad=self.heading_at(s0),
-            curvature_1_m=self.curvature_at(s0),
-            distance_m=float(dist[0]),
+            s_m=s,
+            cross_track_m=-dist if side < 0.0 else dist,
+            heading_rad=self.heading_at(s),
+            curvature_1_m=self.curvature_at(s),
+            distance_m=dist,
         )
