@@ -1,0 +1,72 @@
+"""Boot milliseconds to GPS time, and pacing on autopilot time."""
+
+from __future__ import annotations
+
+import pytest
+
+from ata_companion.link.timebase import Pacer, TimeMap
+
+UNIX_S = 1_767_225_600.0
+
+
+def test_not_ready_while_gps_has_no_time():
+    tm = TimeMap()
+    tm.on_system_time(0, 5_000)
+    assert not tm.ready and tm.to_gps_s(5_000) is None and tm.now_s is None
+    tm.on_system_time(round((UNIX_S + 5.0) * 1e6), 5_000)
+    assert tm.ready
+    assert tm.to_gps_s(7_500) == pytest.approx(UNIX_S + 7.5)
+
+
+def test_every_message_maps_through_the_same_offset():
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
+    tm.on_boot_ms(10_250)
+    assert tm.now_s == pytest.approx(UNIX_S + 10.25)
+    assert tm.to_gps_s(9_900) == pytest.approx(UNIX_S + 9.9)
+
+
+def test_jitter_is_smoothed_and_a_real_step_is_taken():
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
+    tm.on_system_time(round((UNIX_S + 11.010) * 1e6), 11_000)  # 10 ms of jitter
+    assert tm.offset_s - (UNIX_S) == pytest.approx(0.002, abs=1e-4)
+    tm.on_system_time(round((UNIX_S + 14.0) * 1e6), 12_000)  # GPS corrected by 2 s
+    assert tm.offset_s == pytest.approx(UNIX_S + 2.0)
+
+
+def test_now_never_goes_backwards():
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
+    tm.on_boot_ms(11_000)
+    first = tm.now_s
+    tm.on_system_time(round((UNIX_S + 10.9) * 1e6), 11_000)  # offset shrinks by 100 ms
+    assert tm.now_s >= first
+
+
+def test_reboot_voids_the_map():
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 100.0) * 1e6), 100_000)
+    tm.on_boot_ms(99_000)  # a late datagram: no reboot
+    assert tm.ready and tm.reboots == 0
+    tm.on_boot_ms(1_200)
+    assert tm.reboots == 1 and not tm.ready
+    tm.on_system_time(round((UNIX_S + 102.0) * 1e6), 1_500)
+    assert tm.to_gps_s(1_500) == pytest.approx(UNIX_S + 102.0)
+
+
+@pytest.mark.parametrize("telemetry_hz", [10.0, 20.0, 30.0, 50.0])
+def test_pacer_keeps_the_rate_whatever_the_telemetry_rate(telemetry_hz):
+    pacer = Pacer(0.1)
+    ticks = [i / telemetry_hz for i in range(round(60 * telemetry_hz))]
+    due = [t for t in ticks if pacer.due(t)]
+    assert len(due) == pytest.approx(600, abs=2)
+    assert max(b - a for a, b in zip(due, due[1:], strict=False)) <= 0.1 + 1 / telemetry_hz + 1e-9
+
+
+def test_pacer_restarts_after_a_gap_instead_of_bursting():
+    pacer = Pacer(0.1)
+    assert pacer.due(0.0)
+    assert pacer.due(5.0)
+    assert not pacer.due(5.05)
+    assert pacer.due(5.1)

@@ -1,0 +1,54 @@
+"""The one place of units and frames: degE7, mm, cdeg, NED <-> ENU."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from ata_companion.core.types import Contact
+from ata_companion.link import translate
+
+FRAME = translate.LocalFrame(47.3977, 8.5456, 488.0)
+
+
+@pytest.mark.parametrize(("compass_deg", "enu_deg"), [(0, 90), (90, 0), (180, -90), (270, 180), (45, 45)])
+def test_compass_to_enu_heading(compass_deg, enu_deg):
+    enu = translate.enu_heading_from_compass_rad(math.radians(compass_deg))
+    assert math.remainder(enu - math.radians(enu_deg), 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert translate.compass_deg_from_enu_heading(enu) == pytest.approx(compass_deg % 360)
+
+
+def test_radar_ned_offset_becomes_enu_contact():
+    assert translate.contact_from_ned(10.0, -3.0) == Contact(dx_m=-3.0, dy_m=10.0)
+    assert translate.contact_from_ned(math.nan, math.nan) is None
+    assert translate.ned_from_contact(Contact(dx_m=-3.0, dy_m=10.0)) == (10.0, -3.0)
+
+
+def test_global_position_round_trip_to_own_state():
+    fields = translate.global_position_fields(FRAME, 120.0, -45.0, 40.0, math.radians(-30), 6.0, 40.0)
+    msg = SimpleNamespace(**fields)
+    state = translate.own_state_from_global_position(msg, 12.5, FRAME)
+    assert state.t_s == 12.5
+    assert state.x_m == pytest.approx(120.0, abs=0.02) and state.y_m == pytest.approx(-45.0, abs=0.02)
+    assert state.heading_rad == pytest.approx(math.radians(-30), abs=1e-3)
+    assert state.speed_m_s == pytest.approx(6.0, abs=0.01)
+    assert translate.home_amsl_m(msg) == pytest.approx(488.0, abs=0.01)
+
+
+def test_heading_falls_back_to_yaw_then_course():
+    fields = translate.global_position_fields(FRAME, 0.0, 0.0, 10.0, 0.0, 3.0, 10.0)
+    fields["hdg"] = translate.UNKNOWN_HEADING_CDEG
+    msg = SimpleNamespace(**fields)
+    by_yaw = translate.own_state_from_global_position(msg, 0.0, FRAME, yaw_ned_rad=0.0)
+    assert by_yaw.heading_rad == pytest.approx(math.pi / 2)  # yaw north
+    by_course = translate.own_state_from_global_position(msg, 0.0, FRAME)
+    assert by_course.heading_rad == pytest.approx(0.0, abs=1e-3)  # moving east
+    msg.vx = msg.vy = 0
+    assert translate.own_state_from_global_position(msg, 0.0, FRAME) is None
+
+
+def test_body_velocity_signs():
+    body = translate.body_velocity(5.0, 0.2, climb_m_s=0.5)
+    assert (body.vx_m_s, body.vy_m_s, body.vz_m_s, body.yaw_rate_ned_rad_s) == (5.0, 0.0, -0.5, -0.2)
