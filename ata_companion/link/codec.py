@@ -60,20 +60,32 @@ class Codec:
         # This codec also parses; it must not start rejecting unsigned input because it signs.
         self._mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
 
+    def _reset(self) -> None:
+        self._mav.buf = bytearray()
+        self._mav.buf_index = 0
+        self._mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+
     def encode(self, message: MAVLinkMessage) -> bytes:
         data = message.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) % 256
         return bytes(data)
 
-    def decode(self, data: bytes) -> list[MAVLinkMessage]:
+    def decode(self, data: bytes, *, datagram: bool = False) -> list[MAVLinkMessage]:
+        """Every whole message in ``data`` (plus what earlier chunks left unfinished).
+
+        With ``datagram=True`` a frame cut off at the end of ``data`` is dropped: UDP never
+        splits a frame over datagrams, so a partial one is garbage, and keeping it would
+        swallow the start of the next datagram.
+        """
         try:
             parsed = self._mav.parse_buffer(data)
         except Exception:  # pymavlink raises a zoo of types on hostile input
             self.bad_frames += 1
-            self._mav.buf = bytearray()
-            self._mav.buf_index = 0
-            self._mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            self._reset()
             return []
+        if datagram and self._mav.buf_len() > 0:
+            self.bad_frames += 1
+            self._reset()
         if not parsed:
             return []
         good = []

@@ -45,7 +45,7 @@ class MavConnection:
         """Read until the transport closes (then raise ``LinkError``)."""
         while True:
             data = await self.transport.recv()
-            for message in self.codec.decode(data):
+            for message in self.codec.decode(data, datagram=self.transport.datagrams):
                 self.received += 1
                 self._dispatch(message, handler)
 

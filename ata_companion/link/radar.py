@@ -106,7 +106,8 @@ class MavlinkRadar:
     async def __aiter__(self) -> AsyncIterator[Contacts]:
         while True:
             data = await self._transport.recv()
-            for scan in self.assembler.feed(self._codec.decode(data)):
+            messages = self._codec.decode(data, datagram=self._transport.datagrams)
+            for scan in self.assembler.feed(messages):
                 yield scan
 
     def close(self) -> None:

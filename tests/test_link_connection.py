@@ -1,0 +1,131 @@
+"""COMMAND_LONG retry until ACK, handler errors contained, unknown messages logged once."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+
+import pytest
+
+from ata_companion.errors import CommandRejected, LinkError
+from ata_companion.link.codec import Codec, mavlink
+from ata_companion.link.connection import MavConnection
+from ata_companion.link.transport import memory_pair
+
+LOG = logging.getLogger("test.connection")
+
+
+class Responder:
+    """An autopilot that answers COMMAND_LONGs from a script of results."""
+
+    def __init__(self, transport, results):
+        self.transport = transport
+        self.results = list(results)
+        self.codec = Codec(1, 1)
+        self.seen = []
+
+    async def run(self):
+        while True:
+            data = await self.transport.recv()
+            for message in self.codec.decode(data):
+                if message.get_type() != "COMMAND_LONG":
+                    continue
+                self.seen.append(message)
+                result = self.results.pop(0) if self.results else mavlink.MAV_RESULT_ACCEPTED
+                if result is not None:
+                    self.transport.send(self.codec.encode(
+                        mavlink.MAVLink_command_ack_message(message.command, result, 0, 0, 1, 191)))
+
+
+async def with_responder(results, body, drop=None):
+    near, far = memory_pair()
+    if drop is not None:
+        near.drop = drop
+    conn = MavConnection(near, Codec(1, 191), LOG)
+    responder = Responder(far, results)
+    tasks = [asyncio.create_task(conn.run(lambda m: None)), asyncio.create_task(responder.run())]
+    try:
+        return await body(conn, responder)
+    finally:
+        for task in tasks:
+            task.cancel()
+
+
+def test_lost_frames_are_resent_until_acknowledged():
+    dropped = []
+
+    def drop_first_two(data):
+        if len(dropped) < 2:
+            dropped.append(data)
+            return True
+        return False
+
+    async def body(conn, responder):
+        ack = await conn.command_long(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4), ack_timeout_s=0.05)
+        return ack, responder.seen
+
+    ack, seen = asyncio.run(with_responder([], body, drop=drop_first_two))
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert [m.confirmation for m in seen] == [2]
+
+
+def test_not_now_is_retried_for_a_while_then_accepted():
+    async def body(conn, responder):
+        async def no_wait(_s):
+            await asyncio.sleep(0)
+
+        await conn.command_long(1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), retry_rejected_for_s=5.0,
+                                retry_wait=no_wait)
+        return responder.seen
+
+    seen = asyncio.run(with_responder([mavlink.MAV_RESULT_TEMPORARILY_REJECTED, mavlink.MAV_RESULT_FAILED], body))
+    assert len(seen) == 3
+
+
+@pytest.mark.parametrize("result", [mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_DENIED])
+def test_refusal_without_retry_budget_raises(result):
+    async def body(conn, responder):
+        await conn.command_long(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4))
+
+    with pytest.raises(CommandRejected) as info:
+        asyncio.run(with_responder([result], body))
+    assert info.value.result == result
+
+
+def test_never_acknowledged_raises_after_the_attempts():
+    async def body(conn, responder):
+        await conn.command_long(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 4), ack_timeout_s=0.02, attempts=3)
+
+    with pytest.raises(CommandRejected, match="not acknowledged after 3"):
+        asyncio.run(with_responder([None, None, None], body))
+
+
+def test_handler_errors_and_unknown_messages_do_not_stop_the_reader(caplog):
+    async def go():
+        near, far = memory_pair()
+        conn = MavConnection(near, Codec(1, 191), LOG)
+        handled = []
+
+        def handler(message):
+            handled.append(message.get_type())
+            raise RuntimeError("boom")
+
+        task = asyncio.create_task(conn.run(handler))
+        codec = Codec(1, 1)
+        unknown = bytearray(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
+        unknown[7:10] = (12345).to_bytes(3, "little")  # a message id outside the dialect
+        for _ in range(2):
+            far.send(bytes(unknown))
+            far.send(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
+        while len(handled) < 2:
+            await asyncio.sleep(0)
+        far.close()
+        with pytest.raises(LinkError):
+            await task
+        return handled
+
+    with caplog.at_level(logging.INFO, logger="test.connection"):
+        handled = asyncio.run(asyncio.wait_for(go(), 5))
+    assert handled == ["HEARTBEAT", "HEARTBEAT"]
+    assert sum("not in the dialect" in r.message for r in caplog.records) == 1
+    assert sum("handling HEARTBEAT failed" in r.message for r in caplog.records) == 1
