@@ -276,6 +276,7 @@ class SitlServer:
         if self.gcs_peers:
             for v in self.vehicles:
                 v.activate_link(LINK_GCS)
+        self._logged_failures: set[str] = set()
         self.stats = {"ticks": 0, "datagrams_out": 0, "bytes_out": 0, "overruns": 0}
 
     # ------------------------------------------------------------------ public API
@@ -402,7 +403,7 @@ class SitlServer:
             component = getattr(msg, "target_component", 0)
             local = target in (None, 0) or (target == vehicle.system_id and component in (0, 1))
             if local:
-                replies = vehicle.handle(msg, LINK_COMPANION, self.now_s)
+                replies = self._handle(vehicle, msg, LINK_COMPANION)
                 if replies:
                     self._to_companion(i, self._pack(LINK_COMPANION, i, replies))
             if self.gcs_peers and (target in (None, 0) or target != vehicle.system_id):
@@ -425,16 +426,27 @@ class SitlServer:
                 if vehicle.failed:
                     continue
                 if target in (None, 0):
-                    replies = vehicle.handle(msg, LINK_GCS, self.now_s)
+                    replies = self._handle(vehicle, msg, LINK_GCS)
                     self._to_companion(i, raw)
                 elif target == vehicle.system_id:
-                    replies = vehicle.handle(msg, LINK_GCS, self.now_s) if component in (0, 1) else []
+                    replies = self._handle(vehicle, msg, LINK_GCS) if component in (0, 1) else []
                     if component not in (0, 1):
                         self._to_companion(i, raw)
                 else:
                     continue
                 if replies:
                     self._to_gcs(self._pack(LINK_GCS, i, replies))
+
+    def _handle(self, vehicle: Vehicle, msg, link: int) -> list:
+        """One message into one autopilot; a malformed message costs a log line, not the fleet."""
+        try:
+            return vehicle.handle(msg, link, self.now_s)
+        except Exception:
+            kind = msg.get_type()
+            if kind not in self._logged_failures:
+                self._logged_failures.add(kind)
+                log.exception("aircraft %d could not handle %s (logged once per type)", vehicle.system_id, kind)
+            return []
 
     def _pack(self, link: int, i: int, messages: list) -> bytes:
         codec = self._outboxes[link][i].codec

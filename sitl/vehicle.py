@@ -189,6 +189,11 @@ def _wrap_pi(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _int(value: float) -> int:
+    """A command parameter as an integer; NaN (\"unset\") reads as 0."""
+    return int(value) if math.isfinite(value) else 0
+
+
 def _clamp(value: float, lo: float, hi: float) -> float:
     return lo if value < lo else hi if value > hi else value
 
@@ -338,6 +343,7 @@ class Vehicle:
             forward = cruise if p.fixed_wing else 0.0
             if self.alt_m < self.target_alt_m - 0.05:
                 return forward, 0.0, 0.0, climb
+            self.alt_m = self.target_alt_m
             self._taking_off = False
             if behaviour == "takeoff":
                 self._enter_mode(p.hold_mode, now_s, announce=False)
@@ -723,12 +729,12 @@ class Vehicle:
         accepted = cmd.MAV_RESULT_ACCEPTED
         reject = self.profile.reject_result
         if command == cmd.MAV_CMD_DO_SET_MODE:
-            mode_name = self._decode_mode(int(p[0]), p[1], p[2])
+            mode_name = self._decode_mode(_int(p[0]), p[1], p[2])
             if mode_name is None:
                 return cmd.MAV_RESULT_DENIED if self.profile.autopilot == "px4" else cmd.MAV_RESULT_FAILED
             return accepted if self._request_mode(mode_name, now_s) else reject
         if command == cmd.MAV_CMD_COMPONENT_ARM_DISARM:
-            return self._arm_disarm(p[0] > 0.5, int(p[1]) == FORCE_DISARM_MAGIC, now_s)
+            return self._arm_disarm(p[0] > 0.5, _int(p[1]) == FORCE_DISARM_MAGIC, now_s)
         if command == cmd.MAV_CMD_NAV_TAKEOFF:
             return self._takeoff(p[6], now_s)
         if command == cmd.MAV_CMD_NAV_LAND:
@@ -738,14 +744,14 @@ class Vehicle:
         if command == cmd.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return accepted if self._request_mode("RTL", now_s) else reject
         if command == cmd.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return self._set_interval(link, int(p[0]), p[1], now_s)
+            return self._set_interval(link, _int(p[0]), p[1] if math.isfinite(p[1]) else 0.0, now_s)
         if command == cmd.MAV_CMD_GET_MESSAGE_INTERVAL:
-            stream = self._streams[link].get(int(p[0]))
+            stream = self._streams[link].get(_int(p[0]))
             interval_us = int(stream.interval_s * 1e6) if stream else 0
-            replies.append(mavlink.MAVLink_message_interval_message(int(p[0]), interval_us))
+            replies.append(mavlink.MAVLink_message_interval_message(_int(p[0]), interval_us))
             return accepted
         if command == cmd.MAV_CMD_REQUEST_MESSAGE:
-            reply = self._build_one_shot(int(p[0]), now_s)
+            reply = self._build_one_shot(_int(p[0]), now_s)
             if reply is None:
                 return cmd.MAV_RESULT_DENIED
             self._pending[link].append(reply)
@@ -760,7 +766,7 @@ class Vehicle:
             self._pending[link].append(home)
             return accepted
         if command == cmd.MAV_CMD_DO_CHANGE_SPEED:
-            if p[1] > 0:
+            if math.isfinite(p[1]) and p[1] > 0:
                 self._target_speed_m_s = _clamp(p[1], self.limits.min_speed_m_s, self.limits.max_speed_m_s)
             return accepted
         if self.profile.autopilot == "ardupilot" and self.profile.fixed_wing:
@@ -838,11 +844,11 @@ class Vehicle:
         if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return None
         if self.profile.autopilot == "px4":
-            number = (int(custom) << 16) | (int(sub) << 24)
-            if int(custom) == 4 and int(sub) == 0:
+            number = (_int(custom) << 16) | (_int(sub) << 24)
+            if _int(custom) == 4 and _int(sub) == 0:
                 number = self.profile.modes["HOLD"]
         else:
-            number = int(custom)
+            number = _int(custom)
         return self.profile.mode_names.get(number)
 
     def _on_set_mode(self, msg, link, now_s):
