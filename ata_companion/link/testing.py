@@ -184,6 +184,10 @@ class FakeAutopilot:
                 mode = int(message.param2)
             self._ack(command, mavlink.MAV_RESULT_ACCEPTED)
             self.set_mode(mode)
+        elif command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            self._ack(command, mavlink.MAV_RESULT_ACCEPTED)
+            if int(message.param1) == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
+                self._emit("SYSTEM_TIME")
         elif command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self._streaming = True
             self._ack(command, mavlink.MAV_RESULT_ACCEPTED)

@@ -212,6 +212,17 @@ async def send_trigger(
     heard: set[int] = set()
     gps_now_s: float | None = None
     next_heartbeat = 0.0
+    asked: set[int] = set()
+
+    def ask_for_time(system_id: int) -> None:
+        asked.add(system_id)
+        for command, params in (
+            (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME), 1e6)),
+            (mavlink.MAV_CMD_REQUEST_MESSAGE, (float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME), 0.0)),
+        ):
+            transport.send(codec.encode(mavlink.MAVLink_command_long_message(
+                system_id, mavlink.MAV_COMP_ID_AUTOPILOT1, command, 0, *params, 0, 0, 0, 0, 0)))
+
     while gps_now_s is None:
         now = loop.time()
         if now >= deadline:
@@ -220,20 +231,20 @@ async def send_trigger(
             next_heartbeat = now + 1.0
             transport.send(codec.encode(mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3)))
-            for system_id in sorted(heard):
-                transport.send(codec.encode(mavlink.MAVLink_command_long_message(
-                    system_id, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-                    float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME), 0, 0, 0, 0, 0, 0)))
+            asked.clear()  # ask again every second: a request may be lost
         try:
             data = await asyncio.wait_for(transport.recv(), min(1.0, max(deadline - now, 0.01)))
         except TimeoutError:
             continue
-        for message in codec.decode(data):
+        for message in codec.decode(data, datagram=transport.datagrams):
             kind = message.get_type()
+            source = message.get_srcSystem()
             if kind == "HEARTBEAT" and message.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
-                if message.get_srcSystem() not in heard:
-                    log.info("heard autopilot %d", message.get_srcSystem())
-                heard.add(message.get_srcSystem())
+                if source not in heard:
+                    log.info("heard autopilot %d", source)
+                heard.add(source)
+                if source not in asked:
+                    ask_for_time(source)
             elif kind == "SYSTEM_TIME" and message.time_unix_usec > 0:
                 gps_now_s = message.time_unix_usec * 1e-6
     trigger = Trigger(

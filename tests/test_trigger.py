@@ -1,0 +1,252 @@
+"""The one broadcast: which triggers an agent acts on, and the sender."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+from pathlib import Path
+
+import pytest
+
+from ata_companion.errors import ConfigError, LinkError
+from ata_companion.link.codec import Codec, mavlink
+from ata_companion.link.testing import AgentHarness, FakeAutopilot, settle
+from ata_companion.link.translate import LocalFrame
+from ata_companion.link.transport import memory_pair
+from ata_companion.link.trigger import (
+    Trigger,
+    TriggerFilter,
+    load_signing_key,
+    parse_trigger,
+    send_trigger,
+    signing_timestamp_now,
+    trigger_message,
+)
+from ata_companion.mission import load_mission
+
+ROOT = Path(__file__).resolve().parents[1]
+HASH = bytes(range(32))
+OTHER_HASH = bytes(32)
+NOW_S = 1_767_225_600.0
+KEY = bytes.fromhex("11" * 32)
+WRONG_KEY = bytes.fromhex("22" * 32)
+
+
+def received(trigger: Trigger, *, key: bytes | None = None, codec: Codec | None = None):
+    """The trigger as an agent's codec (no key) hears it, raw frame included."""
+    if codec is None:
+        codec = Codec(255, 190)
+        if key is not None:
+            codec.sign_outgoing(key, signing_timestamp_now())
+    (message,) = Codec().decode(codec.encode(trigger_message(trigger)))
+    return message
+
+
+def test_payload_layout_matches_the_wire_contract():
+    trigger = Trigger(NOW_S + 10.0, 0xDEADBEEF, HASH)
+    message = trigger_message(trigger)
+    assert (message.target_system, message.target_component, message.payload_type) == (0, 0, 33001)
+    assert message.payload_length == 52
+    raw = bytes(message.payload[:52])
+    assert raw[:4] == b"ATA1" and raw[16:48] == HASH
+    assert int.from_bytes(raw[4:12], "little") == round((NOW_S + 10.0) * 1e6)
+    assert parse_trigger(received(trigger)) == trigger
+
+
+def test_accepts_a_fresh_trigger_for_its_mission():
+    verdict = TriggerFilter(HASH).check(received(Trigger(NOW_S + 5, 1, HASH)), NOW_S)
+    assert verdict.accepted and verdict.trigger.trigger_id == 1
+
+
+def test_ignores_another_mission():
+    verdict = TriggerFilter(HASH).check(received(Trigger(NOW_S + 5, 1, OTHER_HASH)), NOW_S)
+    assert not verdict.accepted and "another mission" in verdict.reason
+
+
+def test_ignores_a_stale_trigger():
+    verdict = TriggerFilter(HASH, max_late_s=5.0).check(received(Trigger(NOW_S - 30, 1, HASH)), NOW_S)
+    assert not verdict.accepted and "stale" in verdict.reason
+    late_but_ok = TriggerFilter(HASH, max_late_s=5.0).check(received(Trigger(NOW_S - 2, 2, HASH)), NOW_S)
+    assert late_but_ok.accepted
+
+
+def test_ignores_a_start_absurdly_far_ahead():
+    verdict = TriggerFilter(HASH).check(received(Trigger(NOW_S + 86_400, 1, HASH)), NOW_S)
+    assert not verdict.accepted
+
+
+def test_ignores_a_replayed_trigger():
+    triggers = TriggerFilter(HASH)
+    message = received(Trigger(NOW_S + 5, 42, HASH))
+    assert triggers.check(message, NOW_S).accepted
+    again = triggers.check(message, NOW_S + 1)
+    assert not again.accepted and "replayed" in again.reason
+
+
+def test_other_tunnels_are_not_triggers():
+    message = mavlink.MAVLink_tunnel_message(0, 0, 200, 4, [1, 2, 3, 4] + [0] * 124)
+    assert TriggerFilter(HASH).check(Codec().decode(Codec(255, 190).encode(message))[0], NOW_S) is None
+
+
+def test_with_a_key_an_unsigned_trigger_is_ignored():
+    verdict = TriggerFilter(HASH, signing_key=KEY).check(received(Trigger(NOW_S + 5, 1, HASH)), NOW_S)
+    assert not verdict.accepted and "unsigned" in verdict.reason
+
+
+def test_with_a_key_a_badly_signed_trigger_is_ignored():
+    verdict = TriggerFilter(HASH, signing_key=KEY).check(
+        received(Trigger(NOW_S + 5, 1, HASH), key=WRONG_KEY), NOW_S)
+    assert not verdict.accepted and "bad signature" in verdict.reason
+
+
+def test_with_a_key_a_tampered_trigger_is_ignored():
+    codec = Codec(255, 190)
+    codec.sign_outgoing(KEY, signing_timestamp_now())
+    frame = bytearray(codec.encode(trigger_message(Trigger(NOW_S + 5, 1, HASH))))
+    frame[14] ^= 0x01  # one bit of t0, CRC recomputed so only the signature can tell
+    from pymavlink.dialects.v20.all import x25crc
+
+    body_end = len(frame) - 13 - 2
+    crc = x25crc(bytes(frame[1:body_end]))
+    crc.accumulate(bytes([mavlink.MAVLink_tunnel_message.crc_extra]))
+    frame[body_end:body_end + 2] = crc.crc.to_bytes(2, "little")
+    (message,) = Codec().decode(bytes(frame))
+    verdict = TriggerFilter(HASH, signing_key=KEY).check(message, NOW_S)
+    assert not verdict.accepted and "bad signature" in verdict.reason
+
+
+def test_with_a_key_a_correctly_signed_trigger_is_accepted_once():
+    triggers = TriggerFilter(HASH, signing_key=KEY)
+    message = received(Trigger(NOW_S + 5, 9, HASH), key=KEY)
+    assert message._header.incompat_flags & mavlink.MAVLINK_IFLAG_SIGNED
+    assert triggers.check(message, NOW_S).accepted
+    replay = triggers.check(message, NOW_S)
+    assert not replay.accepted and "replayed" in replay.reason
+
+
+def test_signing_key_files(tmp_path):
+    raw = tmp_path / "raw.key"
+    raw.write_bytes(KEY)
+    hexed = tmp_path / "hex.key"
+    hexed.write_text(KEY.hex() + "\n")
+    assert load_signing_key(raw) == KEY == load_signing_key(hexed)
+    bad = tmp_path / "bad.key"
+    bad.write_text("secret-passphrase-not-a-key\n")
+    with pytest.raises(ConfigError) as info:
+        load_signing_key(bad)
+    assert "secret-passphrase" not in str(info.value)  # never shows the content
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_signing_key(tmp_path / "missing.key")
+
+
+def test_sender_waits_for_gps_time_then_broadcasts_from_the_gcs_id():
+    async def go():
+        gcs_end, ap_end = memory_pair()
+        fake = FakeAutopilot(ap_end, LocalFrame(0.0, 0.0, 0.0), gps_time_from_boot_ms=21_000,
+                             streams_until_asked=True)
+
+        async def autopilot():
+            while True:
+                fake.advance(0.05)
+                await settle(gcs_end, ap_end)
+
+        runner = asyncio.create_task(autopilot())
+        try:
+            trigger = await send_trigger(gcs_end, HASH, 12.5, signing_key=KEY, wait_s=10.0)
+        finally:
+            runner.cancel()
+        fake.pump()
+        return fake, trigger
+
+    fake, trigger = asyncio.run(asyncio.wait_for(go(), 20))
+    assert fake.gps_s - 1.0 < trigger.t0_gps_s - 12.5 <= fake.gps_s
+    assert fake.boot_ms >= 21_000  # it did wait for a real GPS time
+    assert trigger.mission_hash == HASH
+
+
+def test_sender_without_any_autopilot_gives_up_clearly():
+    async def go():
+        gcs_end, _ = memory_pair()
+        await send_trigger(gcs_end, HASH, 5.0, wait_s=0.2)
+
+    with pytest.raises(LinkError, match="no autopilot GPS time"):
+        asyncio.run(go())
+
+
+# -- the agent end to end ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def mission():
+    return load_mission(ROOT / "mission_configs" / "copter_square.yaml")
+
+
+def _agent_hears(mission, frames, *, signing_key=None):
+    async def go():
+        h = AgentHarness(mission, signing_key=signing_key)
+        h.start()
+        await h.fly(1.0)
+        for frame in frames(h):
+            h.link_ap.send(frame)
+            await h.fly(0.2)
+        started = h.agent.machine is not None
+        await h.finish()
+        return h, started
+
+    return asyncio.run(asyncio.wait_for(go(), 30))
+
+
+def test_agent_ignores_other_mission_stale_replayed_unsigned_and_badly_signed(mission):
+    signer = Codec(255, 190)
+    signer.sign_outgoing(KEY, signing_timestamp_now())
+    forger = Codec(255, 190)
+    forger.sign_outgoing(WRONG_KEY, signing_timestamp_now())
+
+    def frames(h):
+        return [
+            h.trigger_frame(mission_hash=OTHER_HASH, trigger_id=1, codec=signer),
+            h.trigger_frame(-60.0, trigger_id=2, codec=signer),
+            h.trigger_frame(trigger_id=3),  # unsigned
+            h.trigger_frame(trigger_id=4, codec=forger),
+        ]
+
+    h, started = _agent_hears(mission, frames, signing_key=KEY)
+    assert not started
+    reasons = [r["reason"] for r in h.events.of("trigger_ignored")]
+    assert len(reasons) == 4
+    assert "another mission" in reasons[0] and "stale" in reasons[1]
+    assert "unsigned" in reasons[2] and "bad signature" in reasons[3]
+
+
+def test_agent_acts_on_a_signed_trigger_and_ignores_its_replay(mission):
+    signer = Codec(255, 190)
+    signer.sign_outgoing(KEY, signing_timestamp_now())
+
+    def frames(h):
+        frame = h.trigger_frame(5.0, trigger_id=5, codec=signer)
+        return [frame, frame]
+
+    h, started = _agent_hears(mission, frames, signing_key=KEY)
+    assert started and h.agent.trigger.trigger_id == 5
+    assert len(h.events.of("trigger")) == 1
+
+
+def test_agent_without_a_key_ignores_a_replay_of_the_trigger_it_took(mission):
+    def frames(h):
+        frame = h.trigger_frame(5.0, trigger_id=11)
+        other = h.trigger_frame(5.0, trigger_id=12)
+        return [frame, frame, other]
+
+    h, started = _agent_hears(mission, frames)
+    assert started and h.agent.trigger.trigger_id == 11
+    assert len(h.events.of("trigger")) == 1
+
+
+def test_the_signing_key_never_reaches_the_logs(mission, caplog):
+    import logging
+
+    signer = Codec(255, 190)
+    signer.sign_outgoing(WRONG_KEY, signing_timestamp_now())
+    with caplog.at_level(logging.DEBUG):
+        _agent_hears(mission, lambda h: [h.trigger_frame(codec=signer)], signing_key=KEY)
+    text = caplog.text + os.linesep.join(str(r.args) for r in caplog.records)
+    assert KEY.hex() not in text and repr(KEY) not in text
