@@ -321,6 +321,7 @@ class SitlServer:
             "armed": v.armed,
             "mode": v.mode_name,
             "alive": bool(f.alive[i]),
+            "last_setpoint_s": v.last_setpoint_s,
         }
 
     def _vehicle(self, system_id: int) -> Vehicle:

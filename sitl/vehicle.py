@@ -271,6 +271,11 @@ class Vehicle:
     def behaviour(self) -> str:
         return self.profile.behaviour(self.mode_name)
 
+    @property
+    def last_setpoint_s(self) -> float:
+        """Simulated time the last setpoint arrived (-inf if never): what timeouts count from."""
+        return max(self._last_setpoint_s, self._last_guided_command_s)
+
     def estimator_ready(self, now_s: float) -> bool:
         return now_s >= self.timing.estimator_ready_s
 
