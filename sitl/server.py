@@ -22,14 +22,16 @@ import heapq
 import itertools
 import logging
 import math
+import socket
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import all as mavlink
 
+from sitl.codec import Packer, raw_factory
 from sitl.config import SitlMission
 from sitl.geodesy import LocalFrame
 from sitl.profiles import make_profile
@@ -47,6 +49,7 @@ from sitl.world import AirframeParams, FleetDynamics, GpsModel, Radar, WindModel
 log = logging.getLogger("sitl")
 
 RADAR_COMPONENT_ID = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
+_OBSTACLE_DISTANCE_3D = raw_factory(mavlink.MAVLink_obstacle_distance_3d_message)  # wire order!
 NO_TRACK_ID = 65535
 GRAVITY_M_S2 = 9.80665
 COPTER_MAX_LATERAL_FRACTION = 1.0
@@ -97,14 +100,6 @@ class SitlOptions:
     gps_time_delay_s: float = 2.5
 
 
-@dataclass(slots=True)
-class _Outbox:
-    """Messages packed for one (aircraft, link) pair; one datagram per flush."""
-
-    codec: mavlink.MAVLink
-    chunks: list[bytes] = field(default_factory=list)
-
-
 class _Snapshot:
     """Fleet telemetry for one tick, computed on first use (most ticks send no position)."""
 
@@ -146,9 +141,13 @@ class _Endpoint(asyncio.DatagramProtocol):
     def __init__(self, on_datagram: Callable[[bytes, tuple], None]) -> None:
         self.on_datagram = on_datagram
         self.transport: asyncio.DatagramTransport | None = None
+        self.sock = None
 
     def connection_made(self, transport) -> None:
         self.transport = transport
+
+    def connection_lost(self, exc) -> None:
+        self.sock = None
 
     def datagram_received(self, data: bytes, addr) -> None:
         self.on_datagram(data, addr)
@@ -262,11 +261,12 @@ class SitlServer:
         self._events: list[tuple[float, int, Callable, tuple]] = []
         self._event_seq = itertools.count()
         self._pilot_queue: list[Callable[[], None]] = []
-        self._outboxes = [
-            [_Outbox(mavlink.MAVLink(None, i + 1, mavlink.MAV_COMP_ID_AUTOPILOT1)) for i in range(n)],
-            [_Outbox(mavlink.MAVLink(None, i + 1, mavlink.MAV_COMP_ID_AUTOPILOT1)) for i in range(n)],
+        # One sequence number per (aircraft, link), as each autopilot channel keeps its own.
+        self._packers = [
+            [Packer(i + 1, mavlink.MAV_COMP_ID_AUTOPILOT1) for i in range(n)],
+            [Packer(i + 1, mavlink.MAV_COMP_ID_AUTOPILOT1) for i in range(n)],
         ]
-        self._radar_codecs = [mavlink.MAVLink(None, i + 1, RADAR_COMPONENT_ID) for i in range(n)]
+        self._radar_packers = [Packer(i + 1, RADAR_COMPONENT_ID) for i in range(n)]
         self._companion_parsers = [_parser() for _ in range(n)]
         self._gcs_parser = _parser()
         self._companion_endpoints: list[_Endpoint] = []
@@ -277,7 +277,7 @@ class SitlServer:
             for v in self.vehicles:
                 v.activate_link(LINK_GCS)
         self._logged_failures: set[str] = set()
-        self.stats = {"ticks": 0, "datagrams_out": 0, "bytes_out": 0, "overruns": 0}
+        self.stats = {"ticks": 0, "datagrams_out": 0, "bytes_out": 0, "overruns": 0, "send_drops": 0}
 
     # ------------------------------------------------------------------ public API
 
@@ -337,16 +337,29 @@ class SitlServer:
     # ------------------------------------------------------------------ sockets
 
     async def open(self) -> None:
-        loop = asyncio.get_running_loop()
         host = self.options.host
         for i in range(self.n):
             endpoint = _Endpoint(lambda data, addr, i=i: self._on_companion_datagram(i, data, addr))
-            await loop.create_datagram_endpoint(lambda e=endpoint: e, local_addr=(host, 0))
+            await self._bind(endpoint, (host, 0))
             self._companion_endpoints.append(endpoint)
         self._radar_endpoint = _Endpoint(lambda data, addr: None)
-        await loop.create_datagram_endpoint(lambda: self._radar_endpoint, local_addr=(host, 0))
+        await self._bind(self._radar_endpoint, (host, 0))
         self._gcs_endpoint = _Endpoint(self._on_gcs_datagram)
-        await loop.create_datagram_endpoint(lambda: self._gcs_endpoint, local_addr=(host, self.options.gcs_port))
+        await self._bind(self._gcs_endpoint, (host, self.options.gcs_port))
+
+    @staticmethod
+    async def _bind(endpoint: _Endpoint, addr: tuple[str, int]) -> None:
+        """Our own non-blocking socket, so sends can skip the transport (see ``_send``)."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+            sock.bind(addr)
+        except OSError:
+            sock.close()
+            raise
+        sock.setblocking(False)
+        endpoint.sock = sock
+        await asyncio.get_running_loop().create_datagram_endpoint(lambda: endpoint, sock=sock)
 
     def close(self) -> None:
         for endpoint in [*self._companion_endpoints, self._radar_endpoint, self._gcs_endpoint]:
@@ -354,9 +367,15 @@ class SitlServer:
                 endpoint.transport.close()
 
     def _send(self, endpoint: _Endpoint | None, data: bytes, addr: tuple[str, int]) -> None:
-        if endpoint is None or endpoint.transport is None or endpoint.transport.is_closing():
+        if endpoint is None or endpoint.sock is None:
             return
-        endpoint.transport.sendto(data, addr)
+        try:
+            # Straight to the non-blocking socket: UDP is best effort, and asyncio's transport
+            # buffering would only add latency and cost to a datagram the kernel cannot take.
+            endpoint.sock.sendto(data, addr)
+        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
+            self.stats["send_drops"] += 1
+            return
         self.stats["datagrams_out"] += 1
         self.stats["bytes_out"] += len(data)
 
@@ -450,8 +469,7 @@ class SitlServer:
             return []
 
     def _pack(self, link: int, i: int, messages: list) -> bytes:
-        codec = self._outboxes[link][i].codec
-        return b"".join(m.pack(codec) for m in messages)
+        return self._packers[link][i].pack_all(messages)
 
     # ------------------------------------------------------------------ the tick
 
@@ -507,24 +525,24 @@ class SitlServer:
         visible = f.alive & ~f.grounded
         offsets, ids = self.radar.scan_with_ids(f.x_m, f.y_m, visible)
         max_range = self.mission.radar_range_m
+        radar = mavlink.MAV_DISTANCE_SENSOR_RADAR
+        ned = mavlink.MAV_FRAME_LOCAL_NED
         for i, vehicle in enumerate(self.vehicles):
             if vehicle.failed:
                 continue
             boot_ms = vehicle.time_boot_ms(now)
-            codec = self._radar_codecs[i]
+            packer = self._radar_packers[i]
             tracks = offsets[i]
             if tracks.shape[0] == 0:
-                data = mavlink.MAVLink_obstacle_distance_3d_message(
-                    boot_ms, mavlink.MAV_DISTANCE_SENSOR_RADAR, mavlink.MAV_FRAME_LOCAL_NED, NO_TRACK_ID,
-                    math.nan, math.nan, math.nan, 0.0, max_range,
-                ).pack(codec)
+                data = packer.pack(
+                    _OBSTACLE_DISTANCE_3D(boot_ms, math.nan, math.nan, math.nan, 0.0, max_range, NO_TRACK_ID, radar, ned)
+                )
             else:
-                data = b"".join(
-                    mavlink.MAVLink_obstacle_distance_3d_message(
-                        boot_ms, mavlink.MAV_DISTANCE_SENSOR_RADAR, mavlink.MAV_FRAME_LOCAL_NED, track_id,
-                        north, east, 0.0, 0.0, max_range,
-                    ).pack(codec)
-                    for (east, north), track_id in zip(tracks.tolist(), ids[i].tolist())
+                data = packer.pack_all(
+                    [
+                        _OBSTACLE_DISTANCE_3D(boot_ms, north, east, 0.0, 0.0, max_range, track_id, radar, ned)
+                        for (east, north), track_id in zip(tracks.tolist(), ids[i].tolist())
+                    ]
                 )
             self._through(
                 self.options.radar_faults, self._radar_link_rng, self._send, self._radar_endpoint, data,

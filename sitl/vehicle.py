@@ -33,12 +33,18 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import NamedTuple, Protocol, Sequence
 
 from pymavlink.dialects.v20 import all as mavlink
 
+from sitl.codec import raw_factory
 from sitl.profiles import Profile
 
+_GLOBAL_POSITION_INT = raw_factory(mavlink.MAVLink_global_position_int_message)
+_LOCAL_POSITION_NED = raw_factory(mavlink.MAVLink_local_position_ned_message)
+_ATTITUDE = raw_factory(mavlink.MAVLink_attitude_message)
+
+_NOTHING: list = []
 LINK_COMPANION = 0
 LINK_GCS = 1
 LINKS = (LINK_COMPANION, LINK_GCS)
@@ -131,8 +137,7 @@ class Snapshot(Protocol):
     gps_valid: Sequence[bool]
 
 
-@dataclass(frozen=True, slots=True)
-class AircraftState:
+class AircraftState(NamedTuple):
     """The true kinematic state the autopilot's controllers act on (world ENU)."""
 
     x_m: float
@@ -236,6 +241,8 @@ class Vehicle:
         self.climb_m_s = 0.0
         self.target_alt_m = self.alt_m
         self.mode_name = profile.air_start_mode if airborne else profile.ground_start_mode
+        self._behaviour = profile.behaviour(self.mode_name)
+        self._fixed_wing = profile.fixed_wing
         self._mode_entered_s = 0.0
         self._armed_on_ground_s: float | None = None
         self._landed_s: float | None = None
@@ -249,6 +256,7 @@ class Vehicle:
         self._last_guided_command_s = -math.inf
         self._last_heading_rad = 0.0
         self._streams: list[dict[int, _Stream]] = [{} for _ in LINKS]
+        self._next_due_s = [0.0 for _ in LINKS]  # earliest stream due per link: most ticks skip
         self._pending: list[list[mavlink.MAVLink_message]] = [[] for _ in LINKS]
         self._link_active = [False for _ in LINKS]
         hb = _Stream(1.0, 0.0)
@@ -258,6 +266,7 @@ class Vehicle:
                 for msg_id, interval_s in self._px4_default_intervals().items():
                     self._streams[link][msg_id] = _Stream(interval_s, 0.0)
         self._taking_off = False
+        self._loiter_radius_cache: float | None = None
         self._gps_announced = False
         self._estimator_announced = False
 
@@ -269,7 +278,7 @@ class Vehicle:
 
     @property
     def behaviour(self) -> str:
-        return self.profile.behaviour(self.mode_name)
+        return self._behaviour
 
     @property
     def last_setpoint_s(self) -> float:
@@ -308,7 +317,7 @@ class Vehicle:
 
     def control(self, now_s: float, dt_s: float, state: AircraftState) -> tuple[float, float, float]:
         """Advance the autopilot's controllers by ``dt_s``; return (forward, yaw rate, lateral)."""
-        self._last_heading_rad = state.heading_rad
+        self._last_heading_rad = state[2]
         if self.failed:
             return 0.0, 0.0, 0.0
         self._check_timeouts(now_s)
@@ -325,7 +334,7 @@ class Vehicle:
             if now_s - self._last_setpoint_s > timeout:
                 self._status(mavlink.MAV_SEVERITY_CRITICAL, "Failsafe activated: no offboard signal")
                 self._enter_mode(p.hold_mode, now_s, announce=False)
-        if self.armed and self.on_ground and not p.fixed_wing:
+        if self.armed and self.on_ground and not self._fixed_wing:
             if self._landed_s is not None and self.behaviour in ("land", "rtl"):
                 if now_s - self._landed_s >= LANDED_DISARM_DELAY_S:
                     self._disarm("Disarmed by landing")
@@ -344,8 +353,8 @@ class Vehicle:
         if not self.armed:
             return 0.0, 0.0, 0.0, 0.0
         if self._taking_off:
-            climb = PLANE_CLIMB_M_S if p.fixed_wing else self._takeoff_climb_m_s()
-            forward = cruise if p.fixed_wing else 0.0
+            climb = PLANE_CLIMB_M_S if self._fixed_wing else self._takeoff_climb_m_s()
+            forward = cruise if self._fixed_wing else 0.0
             if self.alt_m < self.target_alt_m - 0.05:
                 return forward, 0.0, 0.0, climb
             self.alt_m = self.target_alt_m
@@ -359,7 +368,7 @@ class Vehicle:
             dx = self.home.x_m - state.x_m
             dy = self.home.y_m - state.y_m
             distance = math.hypot(dx, dy)
-            if p.fixed_wing:
+            if self._fixed_wing:
                 if distance < self._loiter_radius_m():
                     return self._loiter(cruise) + (alt_hold_climb,)
                 return cruise, self._turn_to(math.atan2(dy, dx), state.heading_rad), 0.0, alt_hold_climb
@@ -368,15 +377,15 @@ class Vehicle:
                 return fwd, self._turn_to(math.atan2(dy, dx), state.heading_rad), 0.0, alt_hold_climb
             return 0.0, 0.0, 0.0, -COPTER_LAND_M_S
         if behaviour == "land":
-            if p.fixed_wing:
+            if self._fixed_wing:
                 return self._loiter(cruise) + (alt_hold_climb,)
             return 0.0, 0.0, 0.0, -COPTER_LAND_M_S
         if behaviour == "hold" or behaviour == "mission":
-            if p.fixed_wing:
+            if self._fixed_wing:
                 return self._loiter(cruise) + (alt_hold_climb,)
             return 0.0, 0.0, 0.0, alt_hold_climb
         # Stick modes, sticks centred.
-        if p.fixed_wing:
+        if self._fixed_wing:
             return cruise, 0.0, 0.0, 0.0
         return 0.0, 0.0, 0.0, 0.0
 
@@ -388,7 +397,7 @@ class Vehicle:
     def _guided(self, now_s: float, state: AircraftState) -> tuple[float, float, float, float]:
         p = self.profile
         lim = self.limits
-        if p.autopilot == "ardupilot" and p.fixed_wing:
+        if p.autopilot == "ardupilot" and self._fixed_wing:
             timeout = self._param("GUID_TIMEOUT", p.setpoint_timeout_s)
             fresh = now_s - self._last_guided_command_s <= timeout
             climb = self._climb_towards(self.target_alt_m)
@@ -404,11 +413,11 @@ class Vehicle:
         timed_out = sp is None or now_s - sp.received_s > p.setpoint_timeout_s
         if timed_out:
             # PX4 has already switched to HOLD in _check_timeouts; this is ArduCopter's stop.
-            if p.fixed_wing:
+            if self._fixed_wing:
                 return self._loiter(lim.cruise_speed_m_s) + (self._climb_towards(self.target_alt_m),)
             return 0.0, 0.0, 0.0, 0.0
         if self.on_ground:
-            if p.autopilot == "px4" and not p.fixed_wing and sp.climb_m_s > 0.3:
+            if p.autopilot == "px4" and not self._fixed_wing and sp.climb_m_s > 0.3:
                 return 0.0, 0.0, 0.0, sp.climb_m_s
             return 0.0, 0.0, 0.0, 0.0
         if sp.body:
@@ -416,7 +425,7 @@ class Vehicle:
         else:
             c, s = math.cos(state.heading_rad), math.sin(state.heading_rad)
             east, north = sp.forward_or_east_m_s, sp.left_or_north_m_s
-            if p.fixed_wing:
+            if self._fixed_wing:
                 speed = math.hypot(east, north)
                 course = math.atan2(north, east) if speed > 0.1 else state.heading_rad
                 fwd, left = speed, 0.0
@@ -434,9 +443,13 @@ class Vehicle:
         return fwd, yaw_rate, left, sp.climb_m_s
 
     def _loiter_radius_m(self) -> float:
-        lim = self.limits
-        radius = self._param("WP_LOITER_RAD", self._param("NAV_LOITER_RAD", 80.0))
-        return max(abs(radius), lim.cruise_speed_m_s / lim.max_yaw_rate_rad_s)
+        radius = self._loiter_radius_cache
+        if radius is None:
+            lim = self.limits
+            radius = self._param("WP_LOITER_RAD", self._param("NAV_LOITER_RAD", 80.0))
+            radius = max(abs(radius), lim.cruise_speed_m_s / lim.max_yaw_rate_rad_s)
+            self._loiter_radius_cache = radius
+        return radius
 
     def _loiter(self, speed_m_s: float) -> tuple[float, float, float]:
         """A clockwise loiter circle, as both firmwares fly by default."""
@@ -448,15 +461,15 @@ class Vehicle:
         return _clamp(HEADING_GAIN_1_S * _wrap_pi(heading_rad - current_rad), -limit, limit)
 
     def _climb_towards(self, alt_m: float) -> float:
-        climb = PLANE_CLIMB_M_S if self.profile.fixed_wing else COPTER_CLIMB_M_S
+        climb = PLANE_CLIMB_M_S if self._fixed_wing else COPTER_CLIMB_M_S
         return _clamp(alt_m - self.alt_m, -climb, climb)
 
     def _integrate_altitude(self, now_s: float, dt_s: float, climb_m_s: float) -> None:
         p = self.profile
         if not self.armed:
             climb_m_s = 0.0 if self.on_ground else -COPTER_DESCENT_M_S * 4
-        up = PLANE_CLIMB_M_S if p.fixed_wing else COPTER_CLIMB_M_S
-        down = PLANE_CLIMB_M_S if p.fixed_wing else COPTER_DESCENT_M_S
+        up = PLANE_CLIMB_M_S if self._fixed_wing else COPTER_CLIMB_M_S
+        down = PLANE_CLIMB_M_S if self._fixed_wing else COPTER_DESCENT_M_S
         climb_m_s = _clamp(climb_m_s, -down, up)
         if self.on_ground and climb_m_s <= 0.0:
             self.climb_m_s = 0.0
@@ -501,19 +514,26 @@ class Vehicle:
         if self.failed:
             return []
         out = self._pending[link]
-        self._pending[link] = []
-        if not self._link_active[link]:
-            return out
+        if out:
+            self._pending[link] = []
+        if not self._link_active[link] or now_s + 1e-9 < self._next_due_s[link]:
+            return list(out) if out else _NOTHING
+        out = list(out)
         self._announce_milestones(now_s)
+        earliest = math.inf
         for msg_id, stream in self._streams[link].items():
-            if now_s + 1e-9 < stream.next_due_s:
-                continue
-            stream.next_due_s += stream.interval_s
-            if stream.next_due_s <= now_s:
-                stream.next_due_s = now_s + stream.interval_s
-            msg = self._build(msg_id, now_s, snap, i)
-            if msg is not None:
-                out.append(msg)
+            if now_s + 1e-9 >= stream.next_due_s:
+                stream.next_due_s += stream.interval_s
+                if stream.next_due_s <= now_s:
+                    stream.next_due_s = now_s + stream.interval_s
+                msg = self._build(msg_id, now_s, snap, i)
+                if msg is not None:
+                    out.append(msg)
+            if stream.next_due_s < earliest:
+                earliest = stream.next_due_s
+        self._next_due_s[link] = earliest
+        out.extend(self._pending[link])
+        self._pending[link] = []
         return out
 
     def _announce_milestones(self, now_s: float) -> None:
@@ -537,7 +557,7 @@ class Vehicle:
                 return mavlink.MAVLink_global_position_int_message(self.time_boot_ms(now_s), 0, 0, 0, 0, 0, 0, 0, 65535)
             if not snap.gps_valid[i]:
                 return None
-            return mavlink.MAVLink_global_position_int_message(
+            return _GLOBAL_POSITION_INT(
                 self.time_boot_ms(now_s),
                 snap.lat_e7[i],
                 snap.lon_e7[i],
@@ -551,7 +571,7 @@ class Vehicle:
         if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
             if not position_ok or not snap.gps_valid[i]:
                 return None
-            return mavlink.MAVLink_local_position_ned_message(
+            return _LOCAL_POSITION_NED(
                 self.time_boot_ms(now_s),
                 snap.north_m[i],
                 snap.east_m[i],
@@ -562,7 +582,7 @@ class Vehicle:
             )
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
             yaw = snap.yaw_ned_rad[i]
-            return mavlink.MAVLink_attitude_message(
+            return _ATTITUDE(
                 self.time_boot_ms(now_s),
                 snap.roll_rad[i],
                 0.0,
@@ -620,7 +640,7 @@ class Vehicle:
                 landed = mavlink.MAV_LANDED_STATE_ON_GROUND
             elif self.behaviour == "takeoff" or self._taking_off:
                 landed = mavlink.MAV_LANDED_STATE_TAKEOFF
-            elif self.behaviour == "land" and not self.profile.fixed_wing:
+            elif self.behaviour == "land" and not self._fixed_wing:
                 landed = mavlink.MAV_LANDED_STATE_LANDING
             else:
                 landed = mavlink.MAV_LANDED_STATE_IN_AIR
@@ -743,7 +763,7 @@ class Vehicle:
         if command == cmd.MAV_CMD_NAV_TAKEOFF:
             return self._takeoff(p[6], now_s)
         if command == cmd.MAV_CMD_NAV_LAND:
-            if self.profile.fixed_wing:
+            if self._fixed_wing:
                 return cmd.MAV_RESULT_UNSUPPORTED
             return accepted if self._request_mode("LAND", now_s) else reject
         if command == cmd.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -774,7 +794,7 @@ class Vehicle:
             if math.isfinite(p[1]) and p[1] > 0:
                 self._target_speed_m_s = _clamp(p[1], self.limits.min_speed_m_s, self.limits.max_speed_m_s)
             return accepted
-        if self.profile.autopilot == "ardupilot" and self.profile.fixed_wing:
+        if self.profile.autopilot == "ardupilot" and self._fixed_wing:
             if command == cmd.MAV_CMD_GUIDED_CHANGE_SPEED:
                 if self.behaviour != "guided":
                     return cmd.MAV_RESULT_FAILED
@@ -829,6 +849,7 @@ class Vehicle:
             return mavlink.MAV_RESULT_ACCEPTED
         interval_s = self._default_interval_s(msg_id) if interval_us == 0 else interval_us / 1e6
         streams[msg_id] = _Stream(interval_s, now_s)
+        self._next_due_s[link] = now_s
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _on_request_data_stream(self, msg, link, now_s):
@@ -843,6 +864,7 @@ class Vehicle:
                     self._streams[link].pop(msg_id, None)
                 else:
                     self._streams[link][msg_id] = _Stream(1.0 / msg.req_message_rate, now_s)
+                    self._next_due_s[link] = now_s
         return []
 
     def _decode_mode(self, base_mode: int, custom: float, sub: float) -> str | None:
@@ -891,6 +913,7 @@ class Vehicle:
         if mode_name == self.mode_name:
             return
         self.mode_name = mode_name
+        self._behaviour = self.profile.behaviour(mode_name)
         self._mode_entered_s = now_s
         behaviour = self.behaviour
         if behaviour == "guided":
@@ -941,10 +964,10 @@ class Vehicle:
         reject = p.reject_result
         if not self.armed or not self.on_ground or not self.estimator_ready(now_s):
             return reject
-        if p.autopilot == "ardupilot" and not p.fixed_wing and self.behaviour != "guided":
+        if p.autopilot == "ardupilot" and not self._fixed_wing and self.behaviour != "guided":
             return reject
         self._begin_takeoff(alt_param, now_s)
-        if p.autopilot == "px4" or p.fixed_wing:
+        if p.autopilot == "px4" or self._fixed_wing:
             self._enter_mode("TAKEOFF", now_s, announce=False)
         return mavlink.MAV_RESULT_ACCEPTED
 
@@ -955,13 +978,13 @@ class Vehicle:
             # PX4's takeoff altitude is AMSL; NaN means "my default".
             alt = default if not math.isfinite(alt_param) else alt_param - self.home.alt_msl_m
         else:
-            default = self._param("TKOFF_ALT", 50.0) if p.fixed_wing else 0.0
+            default = self._param("TKOFF_ALT", 50.0) if self._fixed_wing else 0.0
             alt = alt_param if math.isfinite(alt_param) and alt_param > 0 else default
         if alt <= 0.0:
             alt = default if default > 0 else 2.5
         self.target_alt_m = alt
         self._taking_off = True
-        if p.fixed_wing:
+        if self._fixed_wing:
             # A hand launch: the aircraft is flying the moment it leaves the hand.
             self.on_ground = False
             self.alt_m = max(self.alt_m, 0.5)
@@ -973,7 +996,7 @@ class Vehicle:
 
     def _on_set_position_target(self, msg, link, now_s):
         p = self.profile
-        if p.autopilot == "ardupilot" and p.fixed_wing:
+        if p.autopilot == "ardupilot" and self._fixed_wing:
             return []  # ArduPlane ignores velocity setpoints in GUIDED.
         mask = msg.type_mask
         if mask & _IGNORE_VELOCITY == _IGNORE_VELOCITY:
@@ -1000,7 +1023,7 @@ class Vehicle:
     def _on_set_attitude_target(self, msg, link, now_s):
         p = self.profile
         self._last_setpoint_s = now_s
-        if not (p.autopilot == "ardupilot" and p.fixed_wing):
+        if not (p.autopilot == "ardupilot" and self._fixed_wing):
             return []
         if msg.type_mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
             return []
@@ -1048,6 +1071,7 @@ class Vehicle:
         else:
             value = float(int(msg.param_value))
         self.params[name][0] = value
+        self._loiter_radius_cache = None
         return [self._param_value(list(self.params).index(name), name)]
 
     def _on_mission_request_list(self, msg, link, now_s):

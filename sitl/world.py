@@ -152,7 +152,10 @@ class FleetDynamics:
                 continue
             array = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
             keep = np.isnan(array)
-            target[:] = np.where(keep, target, np.clip(np.nan_to_num(array), lo, hi))
+            if keep.any():
+                target[:] = np.where(keep, target, np.clip(np.where(keep, 0.0, array), lo, hi))
+            else:
+                np.clip(array, lo, hi, out=target)
 
     def fail(self, i: int) -> None:
         """Aircraft i stops existing for the world: it freezes and the radar no longer sees it."""
