@@ -1,0 +1,183 @@
+"""Sans-I/O checks: the packer against pymavlink, exact simulated-time timeouts, the CLI."""
+
+from __future__ import annotations
+
+import ast
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import all as mavlink
+
+from sitl.codec import Packer, raw_factory
+from sitl.config import load_mission
+from sitl.server import SitlOptions, SitlServer
+
+ROOT = Path(__file__).resolve().parent.parent
+COPTER = load_mission(ROOT / "mission_configs" / "copter_square.yaml")
+PLANE = load_mission(ROOT / "mission_configs" / "monterey_bay.yaml")
+
+
+def _server(mission, **kw) -> SitlServer:
+    server = SitlServer(mission, SitlOptions(**kw))
+    server._send = lambda *a: None
+    return server
+
+
+def _run_until(server: SitlServer, t_s: float) -> None:
+    while server.now_s < t_s - 1e-9:
+        server.tick()
+
+
+def _cmd(server: SitlServer, command: int, *params: float, sysid: int = 1) -> int:
+    p = list(params) + [0.0] * (7 - len(params))
+    msg = mavlink.MAVLink_command_long_message(sysid, 1, command, 0, *p)
+    msg._header.srcSystem = 255
+    replies = server.vehicles[sysid - 1].handle(msg, 0, server.now_s)
+    return replies[0].result
+
+
+def _body_velocity(server: SitlServer, forward: float, yaw_rate: float) -> None:
+    msg = mavlink.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, mavlink.MAV_FRAME_BODY_NED, 1479, 0, 0, 0, forward, 0, 0, 0, 0, 0, 0, yaw_rate
+    )
+    server.vehicles[0].handle(msg, 0, server.now_s)
+
+
+def test_packer_matches_pymavlink_byte_for_byte() -> None:
+    packer = Packer(7, 1)
+    reference = mavlink.MAVLink(None, 7, 1)
+    messages = [
+        mavlink.MAVLink_heartbeat_message(2, 12, 217, 6 << 16, 4, 3),
+        mavlink.MAVLink_statustext_message(6, b"Mode OFFBOARD", 0, 0),
+        mavlink.MAVLink_param_value_message(b"COM_OF_LOSS_T", 1.0, 9, 8, 2),
+        mavlink.MAVLink_home_position_message(1, 2, 3, 0.0, 0.0, 0.0, [1.0, 0, 0, 0], 0, 0, 0, 9),
+        mavlink.MAVLink_global_position_int_message(0, 0, 0, 0, 0, 0, 0, 0, 0),  # all-zero payload
+    ]
+    for msg in messages:
+        reference.seq = packer.seq
+        assert packer.pack(msg) == msg.pack(reference)
+    raw = raw_factory(mavlink.MAVLink_attitude_message)(123, 0.1, 0.0, -1.0, 0.0, 0.0, 0.2)
+    reference.seq = packer.seq
+    expected = mavlink.MAVLink_attitude_message(123, 0.1, 0.0, -1.0, 0.0, 0.0, 0.2).pack(reference)
+    assert packer.pack(raw) == expected
+    assert packer.seq == len(messages) + 1  # advances like MAVLink.send
+
+
+def test_arducopter_stops_exactly_3_s_after_the_last_setpoint() -> None:
+    server = _server(COPTER, vehicles=1, autopilot="ardupilot", tick_hz=100.0)
+    _run_until(server, 6.0)  # estimator ready
+    assert _cmd(server, mavlink.MAV_CMD_DO_SET_MODE, 1, 4) == mavlink.MAV_RESULT_ACCEPTED
+    _body_velocity(server, 4.0, 0.2)
+    t_sp = server.now_s
+    _run_until(server, t_sp + 2.99)
+    assert server.fleet.speed_m_s[0] == pytest.approx(4.0)
+    _run_until(server, t_sp + 3.02)
+    assert server.fleet.speed_m_s[0] == 0.0
+    assert server.vehicles[0].mode_name == "GUIDED"
+
+
+def test_px4_holds_exactly_1_s_after_the_last_setpoint() -> None:
+    server = _server(COPTER, vehicles=1, autopilot="px4", tick_hz=100.0)
+    _run_until(server, 6.0)
+    assert _cmd(server, mavlink.MAV_CMD_DO_SET_MODE, 1, 6) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    _body_velocity(server, 4.0, 0.0)
+    assert _cmd(server, mavlink.MAV_CMD_DO_SET_MODE, 1, 6) == mavlink.MAV_RESULT_ACCEPTED
+    t_sp = server.now_s
+    _run_until(server, t_sp + 0.99)
+    assert server.vehicles[0].mode_name == "OFFBOARD"
+    _run_until(server, t_sp + 1.02)
+    assert server.vehicles[0].mode_name == "HOLD"
+    assert server.vehicles[0].heartbeat().custom_mode == (4 << 16) | (3 << 24)
+
+
+def test_fixed_wing_never_stops_and_turns_at_most_w_max() -> None:
+    server = _server(PLANE, vehicles=1, autopilot="px4", tick_hz=50.0)
+    _run_until(server, 6.0)
+    _body_velocity(server, 0.0, -5.0)  # stop and spin: impossible for a plane
+    assert _cmd(server, mavlink.MAV_CMD_DO_SET_MODE, 1, 6) == mavlink.MAV_RESULT_ACCEPTED
+    server.tick()
+    assert server.fleet.speed_m_s[0] == PLANE.min_speed_m_s
+    assert server.fleet.yaw_rate_rad_s[0] == pytest.approx(PLANE.max_yaw_rate_rad_s)
+
+
+def test_pilot_override_and_arming_refused_before_estimator() -> None:
+    server = _server(COPTER, vehicles=2, autopilot="ardupilot", start="ground")
+    assert _cmd(server, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_FAILED
+    server.pilot_set_mode(2, "LAND")
+    server.tick()
+    assert server.vehicles[1].mode_name == "LAND"
+    with pytest.raises(ValueError, match="unknown mode"):
+        server.pilot_set_mode(1, "WARP")
+
+
+def test_same_seed_same_world() -> None:
+    a = _server(PLANE, vehicles=8, seed=3, noise=True)
+    b = _server(PLANE, vehicles=8, seed=3, noise=True)
+    for _ in range(200):
+        a.tick()
+        b.tick()
+    assert a.fleet.x_m.tolist() == b.fleet.x_m.tolist()
+    assert a.radar.scan(a.fleet.x_m, a.fleet.y_m) is not None
+
+
+def _sitl(*args: str, **kw) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "sitl", *args], capture_output=True, text=True, env=env, timeout=30, **kw)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--config", "missing.yaml"], "missing.yaml"),
+        (["--config", "mission_configs/monterey_bay.yaml", "--vehicles", "0"], "--vehicles"),
+        (["--config", "mission_configs/monterey_bay.yaml", "--autopilot", "inav"], "--autopilot"),
+        (["--config", "mission_configs/monterey_bay.yaml", "--fail", "9@3", "--vehicles", "2"], "--fail"),
+    ],
+)
+def test_cli_bad_arguments_exit_2_with_one_line(args: list[str], needle: str) -> None:
+    result = _sitl(*args, cwd=ROOT)
+    assert result.returncode == 2
+    assert needle in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_cli_bad_yaml_names_the_key(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        (ROOT / "mission_configs" / "copter_square.yaml").read_text().replace("max_yaw_rate_deg_s: 60.0", "max_yaw_rate_deg_s: fast")
+    )
+    result = _sitl("--config", str(bad))
+    assert result.returncode == 2 and "vehicle.max_yaw_rate_deg_s" in result.stderr
+
+
+def test_cli_shuts_down_cleanly_on_sigterm() -> None:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl", "--config", "mission_configs/copter_square.yaml", "--vehicles", "2",
+         "--base-port", "23540", "--radar-base-port", "23740", "--gcs-port", "23400"],
+        cwd=ROOT, env=env, stdin=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        line = proc.stderr.readline()  # the startup line: sockets are open
+        assert "23540" in line
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_sitl_never_imports_the_agent() -> None:
+    for path in (ROOT / "sitl").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            assert not any(n.split(".")[0] == "ata_companion" for n in names), path.name
