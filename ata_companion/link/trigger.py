@@ -193,6 +193,7 @@ async def send_trigger(
     signing_key: bytes | None = None,
     wait_s: float = 15.0,
     repeat: int = 3,
+    repeat_interval_s: float = 0.5,
     log: logging.Logger | logging.LoggerAdapter | None = None,
 ) -> Trigger:
     """Read GPS time from the autopilots heard on ``transport``, then broadcast the trigger.
@@ -200,8 +201,9 @@ async def send_trigger(
     Speaks as a ground station (system 255): a heartbeat every second so the far end learns
     our address, and a SYSTEM_TIME request to every autopilot heard, since ArduPilot streams
     nothing until asked. ``start_in_s`` counts in the autopilots' (GPS) time, so it holds under
-    SITL speed-up. The same frame is sent ``repeat`` times; receivers drop the copies as
-    replays of a seen trigger id.
+    SITL speed-up. The same frame is sent ``repeat`` times, ``repeat_interval_s`` apart (wall
+    time: a lossy radio, or a receiver that has only just discovered the ground station, gets
+    another chance); receivers drop the copies as replays of a seen trigger id.
     """
     log = log or logging.getLogger("ata_companion.trigger")
     codec = Codec(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
@@ -253,7 +255,9 @@ async def send_trigger(
         mission_hash=bytes(mission_hash),
     )
     frame = codec.encode(trigger_message(trigger))
-    for _ in range(max(1, repeat)):
+    for copy in range(max(1, repeat)):
+        if copy:
+            await asyncio.sleep(repeat_interval_s)
         transport.send(frame)
     log.info("trigger %08x sent: t0 = %.3f (GPS now %.3f + %.1f s)", trigger.trigger_id,
              trigger.t0_gps_s, gps_now_s, start_in_s)

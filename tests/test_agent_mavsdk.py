@@ -1,0 +1,86 @@
+"""``--backend mavsdk`` against the SITL's PX4 profile (run as a separate process)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ata_companion.link.mavsdk_backend import _mavsdk_url, message_from_fields
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSION = ROOT / "mission_configs" / "copter_square.yaml"
+LAUNCH = (
+    "import argparse, sys\n"
+    "from ata_companion.agent_cli import add_run_parser, add_trigger_parser\n"
+    "p = argparse.ArgumentParser(prog='ata-companion'); s = p.add_subparsers(required=True)\n"
+    "add_run_parser(s); add_trigger_parser(s)\n"
+    "a = p.parse_args(sys.argv[1:]); sys.exit(a.func(a))\n"
+)
+
+
+def test_fields_become_pymavlink_messages():
+    message = message_from_fields("HEARTBEAT", {"type": 2, "autopilot": 12, "base_mode": 128,
+                                                "custom_mode": 6 << 16, "system_status": 4, "mavlink_version": 3})
+    assert message.get_type() == "HEARTBEAT" and message.custom_mode == 6 << 16
+    assert message_from_fields("NOT_A_MESSAGE", {}) is None
+    assert _mavsdk_url("udpin:0.0.0.0:14540") == "udpin://0.0.0.0:14540"
+    assert _mavsdk_url("serial:/dev/ttyAMA0:921600") == "serial:///dev/ttyAMA0:921600"
+
+
+def _events(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _wait_for(predicate, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.1)  # polling another process's output file
+    return False
+
+
+@pytest.mark.skipif(not (ROOT / "sitl" / "__main__.py").exists(), reason="the SITL is not in this tree")
+def test_mavsdk_backend_flies_the_sitl_px4_profile(tmp_path):
+    pytest.importorskip("mavsdk")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    base = 15540 + (os.getpid() % 200) * 2
+    events = tmp_path / "events.jsonl"
+    sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--config", str(MISSION), "--vehicles", "1",
+                             "--seed", "1", "--speedup", "4", "--autopilot", "px4", "--frame", "copter",
+                             "--base-port", str(base), "--radar-base-port", str(base + 1),
+                             "--gcs-port", str(base + 401)],
+                            env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    agent = subprocess.Popen([sys.executable, "-c", LAUNCH, "run", "--backend", "mavsdk",
+                              "--connect", f"udpin:0.0.0.0:{base}", "--radar", f"udpin:127.0.0.1:{base + 1}",
+                              "--config", str(MISSION), "--events", str(events)],
+                             env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        assert _wait_for(lambda: "waiting_trigger" in [e["event"] for e in _events(events)], 30), agent.stderr
+        trigger = subprocess.run([sys.executable, "-c", LAUNCH, "trigger", "--connect",
+                                  f"udpout:127.0.0.1:{base + 401}", "--config", str(MISSION), "--start-in", "2"],
+                                 env=env, cwd=ROOT, capture_output=True, text=True, timeout=30)
+        assert trigger.returncode == 0, trigger.stderr
+        assert _wait_for(lambda: "engaged" in [e["event"] for e in _events(events)], 30)
+        agent.send_signal(signal.SIGINT)
+        assert agent.wait(20) == 0
+    finally:
+        for proc in (agent, sitl):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(5)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+    names = [e["event"] for e in _events(events)]
+    assert names[-2:] == ["handed_back", "stopped"], names
+    assert [e for e in _events(events) if e["event"] == "engaged"][0]["mode"] == "OFFBOARD"
