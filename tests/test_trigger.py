@@ -152,7 +152,7 @@ def test_sender_waits_for_gps_time_then_broadcasts_from_the_gcs_id():
 
         runner = asyncio.create_task(autopilot())
         try:
-            trigger = await send_trigger(gcs_end, HASH, 12.5, signing_key=KEY, wait_s=10.0)
+            trigger = await send_trigger(gcs_end, HASH, 12.5, signing_key=KEY, wait_s=10.0, repeat=1)
         finally:
             runner.cancel()
         fake.pump()
