@@ -103,7 +103,8 @@ def bench_udp(vehicles: int, seconds: float, autopilot: str, tick_hz: float) -> 
     )
     print(
         f"  {sim_s:.1f} sim s in {wall_s:.2f} wall s ({cpu_s:.2f} s CPU): "
-        f"speed-up sustained {sim_s / wall_s:.1f}x"
+        f"speed-up sustained {sim_s / wall_s:.1f}x (per CPU second of this process: {sim_s / cpu_s:.1f}x; "
+        f"the gap is time the OS gave to other processes)"
     )
     print(
         f"  sent {out['datagrams_out']} datagrams ({out['bytes_out'] / 1e6:.1f} MB), "
