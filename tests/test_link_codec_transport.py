@@ -55,7 +55,6 @@ def test_bad_urls_say_what_is_expected(url):
 
 
 def test_serial_without_pyserial_asyncio_is_a_clear_error():
-    pytest.importorskip  # noqa: B018 (documenting: the test holds either way)
     try:
         import serial_asyncio  # noqa: F401
     except ImportError:
