@@ -187,7 +187,8 @@ def _ata(node: _Node, sensors: SensorModel) -> AtaParams:
         polish_fraction=node.number("polish_fraction", low=0.0, high=2.0, default=defaults.polish_fraction),
         min_polish_s=node.number("min_polish_s", low=0.0, default=defaults.min_polish_s),
         measure_s=node.number("measure_s", low=1.0, default=defaults.measure_s),
-        polish_gain_1_s=node.number("polish_gain_1_s", low=0.0, default=defaults.polish_gain_1_s),
+        polish_gain_1_s=node.number("polish_gain_1_s", low=0.0, high=3.0, default=defaults.polish_gain_1_s),
+        polish_gain_end=node.number("polish_gain_end", low=0.0, high=1.0, default=defaults.polish_gain_end),
         gap_filter_s=node.number("gap_filter_s", low=0.0, default=defaults.gap_filter_s),
         control_period_s=node.number("control_period_s", low=0.01, high=1.0, default=defaults.control_period_s),
     )

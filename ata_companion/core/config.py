@@ -75,10 +75,11 @@ class AtaParams:
     fleet_size_hint: int | None = None
     max_iterations: int = 8
     spacing_limit_fraction: float = 0.95  # abstain when the gap exceeds this share of d_s
-    polish_fraction: float = 0.3
-    min_polish_s: float = 120.0
+    polish_fraction: float = 0.5
+    min_polish_s: float = 150.0
     measure_s: float = 90.0
-    polish_gain_1_s: float = 0.5
+    polish_gain_1_s: float = 2.0
+    polish_gain_end: float = 0.15
     gap_filter_s: float = 3.0
     control_period_s: float = 0.1
 

@@ -33,6 +33,11 @@ DEFAULT_CURVATURE_WINDOW_M = 12.0
 # of the curve, where the answer found is at most ~spacing / 2 farther than the best.
 _PROJECT_NEIGHBOURS = 2
 
+_GRID_CELL_M = 8.0
+_GRID_REACH_M = 30.0
+_GRID_SURE_M = _GRID_REACH_M - _GRID_CELL_M * math.sqrt(2.0)
+"""Within this distance of the curve, the closest segment is always among a cell's candidates."""
+
 
 @dataclass(frozen=True, slots=True)
 class Projection:
@@ -143,6 +148,8 @@ class ClosedCurve:
         "_tree",
         "_mid_list",
         "_seg_start_list",
+        "_seg_rows",
+        "_grid",
     )
 
     def __init__(
@@ -192,6 +199,8 @@ class ClosedCurve:
         # Python lists for the scalar paths: bisect on a list beats numpy's per-call overhead.
         self._mid_list = self._mid_ext.tolist()
         self._seg_start_list = seg_start.tolist()
+        self._seg_rows: list[tuple[float, float, float, float, float, float]] | None = None
+        self._grid: dict[tuple[int, int], tuple[int, ...]] | None = None
         for arr in (xy, seg_vec, seg_len, seg_len2, seg_start, self._seg_packed, self._mid_ext, self._heading_ext, self._slope_ext, self._integral_ext):
             arr.setflags(write=False)
 
@@ -408,36 +417,100 @@ class ClosedCurve:
         heading = np.arctan2(np.sin(heading), np.cos(heading))
         return s, cross, heading, self.curvatures_at(s)
 
-    def project(self, x_m: float, y_m: float) -> Projection:
-        """The closest point of the curve to (x, y), with the curve's frame there.
+    def _segment_grid(self) -> dict[tuple[int, int], tuple[int, ...]]:
+        """Cells of ``_GRID_CELL_M`` mapped to every segment within ``_GRID_REACH_M`` of them.
 
-        Same answer as :meth:`project_many` for one point, in plain Python after the KD-tree
-        query (numpy's per-operation overhead dominates for a single point).
+        Built on first use: an aircraft projects itself and its radar contacts onto the
+        curve every control period, and a dictionary lookup plus a handful of segments is
+        several times cheaper than a KD-tree query from Python.
         """
-        n = len(self._seg_len)
-        _, near = self._tree.query((x_m, y_m), k=min(_PROJECT_NEIGHBOURS, n))
-        near_list = [int(i) for i in np.atleast_1d(near)]
-        best: tuple[float, int, float, float, float] | None = None
-        packed = self._seg_packed
-        for i in near_list + [i - 1 for i in near_list]:  # same candidate order as project_many
-            seg = i % n
-            ax, ay, dx, dy, inv_len2 = packed[seg].tolist()
-            rx, ry = x_m - ax, y_m - ay
-            t = min(max((rx * dx + ry * dy) * inv_len2, 0.0), 1.0)
-            ox, oy = rx - t * dx, ry - t * dy
-            d2 = ox * ox + oy * oy
-            if best is None or d2 < best[0]:
-                best = (d2, seg, t, dx * oy - dy * ox, 0.0)
-        assert best is not None
-        d2, seg, t, side, _ = best
-        s = self._seg_start_list[seg] + t * float(self._seg_len[seg])
-        if s >= self._length:
-            s -= self._length
-        dist = math.sqrt(d2)
+        if self._grid is None:
+            cell, reach = _GRID_CELL_M, _GRID_REACH_M
+            grid: dict[tuple[int, int], list[int]] = {}
+            for seg, (ax, ay, dx, dy, _, _) in enumerate(self._merged_rows()):
+                bx, by = ax + dx, ay + dy
+                for cx in range(math.floor((min(ax, bx) - reach) / cell), math.floor((max(ax, bx) + reach) / cell) + 1):
+                    for cy in range(math.floor((min(ay, by) - reach) / cell), math.floor((max(ay, by) + reach) / cell) + 1):
+                        grid.setdefault((cx, cy), []).append(seg)
+            self._grid = {key: tuple(value) for key, value in grid.items()}
+        return self._grid
+
+    def _merged_rows(self) -> list[tuple[float, float, float, float, float, float]]:
+        """The polyline with collinear runs merged: (ax, ay, dx, dy, 1/|d|^2, s_start).
+
+        Densifying straight edges helps evaluation, not search: merged, a straight edge is
+        one candidate instead of hundreds. Arc lengths are the dense polyline's own.
+        """
+        if self._seg_rows is None:
+            rows: list[tuple[float, float, float, float, float, float]] = []
+            run_start = 0
+            n = len(self._seg_len)
+            unit = self._seg_vec / self._seg_len[:, None]
+            for i in range(1, n + 1):
+                if i < n and abs(unit[i, 0] * unit[run_start, 1] - unit[i, 1] * unit[run_start, 0]) < 1e-9 and (
+                    unit[i, 0] * unit[run_start, 0] + unit[i, 1] * unit[run_start, 1] > 0.0
+                ):
+                    continue
+                ax, ay = (float(v) for v in self._xy[run_start])
+                dx = float(self._seg_vec[run_start:i, 0].sum())
+                dy = float(self._seg_vec[run_start:i, 1].sum())
+                rows.append((ax, ay, dx, dy, 1.0 / (dx * dx + dy * dy), self._seg_start_list[run_start]))
+                run_start = i
+            self._seg_rows = rows
+        return self._seg_rows
+
+    def locate(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """(s, signed cross-track) of the closest curve point: :meth:`project` without the frame.
+
+        Exact: a point whose closest segment might lie outside its cell's candidates (farther
+        than the grid's guaranteed reach) falls back to the KD-tree search.
+        """
+        candidates = self._segment_grid().get((math.floor(x_m / _GRID_CELL_M), math.floor(y_m / _GRID_CELL_M)))
+        if candidates is not None:
+            best_d2 = math.inf
+            best_seg = 0
+            best_t = best_side = 0.0
+            rows = self._merged_rows()
+            for seg in candidates:
+                ax, ay, dx, dy, inv_len2, _ = rows[seg]
+                rx, ry = x_m - ax, y_m - ay
+                t = (rx * dx + ry * dy) * inv_len2
+                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                ox, oy = rx - t * dx, ry - t * dy
+                d2 = ox * ox + oy * oy
+                if d2 < best_d2:
+                    best_d2, best_seg, best_t, best_side = d2, seg, t, dx * oy - dy * ox
+            if best_d2 <= _GRID_SURE_M * _GRID_SURE_M:
+                ax, ay, dx, dy, _, s_start = rows[best_seg]
+                s = s_start + best_t * math.hypot(dx, dy)
+                if s >= self._length:
+                    s -= self._length
+                dist = math.sqrt(best_d2)
+                return s, (-dist if best_side < 0.0 else dist)
+        projection = self._project_tree(x_m, y_m)
+        return projection[0], projection[1]
+
+    def locate_many(self, xs_m: Sequence[float], ys_m: Sequence[float]) -> tuple[list[float], list[float]]:
+        """:meth:`locate` for a few points (radar contacts): lists of s and cross-track."""
+        s_out: list[float] = []
+        cross_out: list[float] = []
+        for x, y in zip(xs_m, ys_m):
+            s, cross = self.locate(float(x), float(y))
+            s_out.append(s)
+            cross_out.append(cross)
+        return s_out, cross_out
+
+    def _project_tree(self, x_m: float, y_m: float) -> tuple[float, float]:
+        s, cross, _ = self._project_arrays(np.array([x_m]), np.array([y_m]))
+        return float(s[0]), float(cross[0])
+
+    def project(self, x_m: float, y_m: float) -> Projection:
+        """The closest point of the curve to (x, y), with the curve's frame there."""
+        s, cross = self.locate(x_m, y_m)
         return Projection(
             s_m=s,
-            cross_track_m=-dist if side < 0.0 else dist,
+            cross_track_m=cross,
             heading_rad=self.heading_at(s),
             curvature_1_m=self.curvature_at(s),
-            distance_m=dist,
+            distance_m=abs(cross),
         )

@@ -33,19 +33,29 @@ def polish_speed(
     cruise_speed_m_s: float,
     speed_up_factor: float,
     gain_1_s: float,
+    gap_front2_m: float = math.inf,
+    gap_behind2_m: float = math.inf,
 ) -> float:
     """Proportional law around the mid speed, clamped to the bang-bang law's two speeds.
 
     The mid speed (1 + k_up) v_f / 2 is what the fleet averages under the bang-bang law, so
     the switch from one law to the other does not jolt the spacing. Infinite gaps (a
     neighbour out of radar range) fall back to the bang-bang decision.
+
+    When the second neighbours on both sides are in range their gaps are used too, with the
+    same gain: the long-wave spacing error, which a nearest-neighbour law only removes at a
+    rate ~ K (2 pi / n)^2, then decays five times faster, and the alternating mode (the
+    stability limit, 4 K dt < 2) is blind to even hops, so nothing is lost in stability.
     """
     low = cruise_speed_m_s
     high = speed_up_factor * cruise_speed_m_s
     if not (math.isfinite(gap_front_m) and math.isfinite(gap_behind_m)):
         return bang_bang_speed(gap_front_m, gap_behind_m, cruise_speed_m_s, speed_up_factor)
+    command = gain_1_s * (gap_front_m - gap_behind_m)
+    if math.isfinite(gap_front2_m) and math.isfinite(gap_behind2_m):
+        command += gain_1_s * (gap_front2_m - gap_behind2_m)
     mid = 0.5 * (low + high)
-    return min(high, max(low, mid + gain_1_s * (gap_front_m - gap_behind_m)))
+    return min(high, max(low, mid + command))
 
 
 @dataclass(slots=True)

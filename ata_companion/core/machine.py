@@ -1,0 +1,537 @@
+"""The ATA state machine of one aircraft: sans-I/O, driven by ``observe`` and ``step``.
+
+Theory of operation
+-------------------
+Every aircraft runs this machine with the same mission and the same start time t0 and sees
+only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the whole table):
+
+    waiting     before t0: no setpoints (the autopilot keeps flying its own mode)
+    transit     Step 2: a Dubins path to the common curve Q_k, then track it at v_f
+    spacing     Step 3: the paper's bang-bang law on the radar gaps d_f, d_h
+    polish      Step 3, fixed: a proportional law on filtered gaps kills the period-2 chatter;
+                its last ``measure_s`` estimate n = L_k / d_n; at its end the aircraft decides
+                or abstains (``Decision``)
+    check_grown Step 4, decided: fly the grown curve Q'_k the other way and count aircraft
+                still moving along Q_k from the common count start
+    check_hold  Step 4, abstained: keep flying Q_k at v_f, which is what tells the others
+    to_subtask  the check passed: fly to the subtask trajectory and take the rank's slot
+    on_station  in the slot (the null subtask holds on Q'_k)
+    failed      the common "cannot allocate" outcome: keep flying the last curve
+
+Rules that make the fleet agree without talking:
+- Every window is a function of the mission and t0 only (``plan.py``), so all aircraft switch
+  phase at the same GPS time whatever they saw.
+- An aircraft decides only when it is sure: both neighbours seen, the gap clearly below the
+  radar range, n stable over the window and clearly an integer, and its own arc-length
+  position l_c outside a noise margin of every slot boundary. Anything else is an abstention,
+  and an abstainer on Q_k is exactly what makes every decided aircraft see "not established"
+  in Step 4. So ambiguity turns into a common retry, never into a silent wrong allocation.
+- Intervals on the curve are half-open ([C_i d, C_{i+1} d)), so a boundary aircraft belongs
+  to exactly one subtask.
+- After a failed check every aircraft moves to the same next curve (``next_length_m``); when
+  that curve is inadmissible or the iteration cap is reached, every aircraft fails the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+
+from ata_companion.core import guidance, plan
+from ata_companion.core.allocation import Allocation, allocate
+from ata_companion.core.config import MissionSpec
+from ata_companion.core.curve import ClosedCurve
+from ata_companion.core.dubins import DubinsPath
+from ata_companion.core.spacing import CountEstimator, GapFilter, bang_bang_speed, polish_speed
+from ata_companion.core.types import (
+    Assigned,
+    CheckResult,
+    Contacts,
+    Decision,
+    Failed,
+    Output,
+    OwnState,
+    PhaseChanged,
+    Pose,
+    Setpoint,
+)
+
+WAITING = "waiting"
+TRANSIT = "transit"
+SPACING = "spacing"
+POLISH = "polish"
+CHECK_GROWN = "check_grown"
+CHECK_HOLD = "check_hold"
+TO_SUBTASK = "to_subtask"
+ON_STATION = "on_station"
+FAILED = "failed"
+
+TRANSITIONS: dict[str, frozenset[str]] = {
+    WAITING: frozenset({TRANSIT, FAILED}),
+    TRANSIT: frozenset({SPACING, FAILED}),
+    SPACING: frozenset({POLISH}),
+    POLISH: frozenset({CHECK_GROWN, CHECK_HOLD}),
+    CHECK_GROWN: frozenset({TO_SUBTASK, ON_STATION, TRANSIT, FAILED}),
+    CHECK_HOLD: frozenset({TRANSIT, FAILED}),
+    TO_SUBTASK: frozenset({ON_STATION}),
+    ON_STATION: frozenset(),
+    FAILED: frozenset(),
+}
+
+STALE_FIX_S = 1.0
+"""A navigation solution older than this is not used to decide anything."""
+
+STATION_TOLERANCE_M = 5.0
+"""In the slot when within this of it along and across the subtask trajectory."""
+
+SLOT_GAIN_1_S = 0.2
+"""Speed change per metre of slot error (a 5 s time constant on the slot error)."""
+
+
+class ProtocolError(Exception):
+    """A transition the table does not allow: a bug in the machine, never a flight event."""
+
+
+@dataclass(slots=True)
+class _Route:
+    """Where the aircraft is steering: an optional Dubins entry path, then a closed curve."""
+
+    curve: ClosedCurve
+    path: DubinsPath | None
+    path_progress_m: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Diagnostics:
+    """What the harnesses plot; never needed to fly."""
+
+    gap_front_m: float
+    gap_behind_m: float
+    s_m: float
+    cross_track_m: float
+
+
+class AtaMachine:
+    """One aircraft's ATA algorithm. Feed it observations; ask it for outputs at ``now_s``."""
+
+    def __init__(self, mission: MissionSpec, t0_s: float) -> None:
+        self.mission = mission
+        self.t0_s = t0_s
+        self.phase = WAITING
+        self.iteration = 0
+        self.plan: plan.CurvePlan | None = None
+        self.allocation: Allocation | None = None
+        self.subtask_id: str | None = None
+        self.rank = 0
+        self.members = 0
+        self._own: OwnState | None = None
+        self._route: _Route | None = None
+        self._length_m = plan.first_length_m(mission)
+        self._outputs: list[Output] = []
+        self._gap_front_m = math.inf
+        self._gap_behind_m = math.inf
+        jump_m = 6.0 * mission.sensors.radar_sigma_m + 10.0
+        self._filters = tuple(GapFilter(sign, mission.ata.gap_filter_s, reset_jump_m=jump_m) for sign in (1.0, -1.0, 1.0, -1.0))
+        self._counter_estimator: CountEstimator | None = None
+        self._stale_in_window = False
+        self._position = _AlongTrackSmoother()
+        self._check_counter = 0
+        self._tracks: list[tuple[float, float, float, int]] = []  # (x_m, y_m, s_m, hits) on Q_k
+        self._last_scan_t_s: float | None = None
+        self._decided = False
+        self._station_curve: ClosedCurve | None = None
+        self._station_t_s = 0.0
+        self._station_speed_m_s = mission.vehicle.cruise_speed_m_s
+
+    # -- inputs ---------------------------------------------------------------------------
+
+    def observe(self, item: OwnState | Contacts) -> None:
+        if isinstance(item, OwnState):
+            self._observe_own(item)
+        elif isinstance(item, Contacts):
+            self._observe_contacts(item)
+        else:
+            raise TypeError(f"cannot observe {type(item).__name__}")
+
+    def _observe_own(self, own: OwnState) -> None:
+        if self._own is not None and own.t_s < self._own.t_s:
+            return  # out of order: keep the newer fix
+        self._own = own
+        if self.plan is not None and self.phase in (SPACING, POLISH):
+            s_m, _ = self.plan.curve.locate(own.x_m, own.y_m)
+            self._position.add(own.t_s, s_m, own.speed_m_s, self.plan.curve.length_m)
+
+    def _observe_contacts(self, scan: Contacts) -> None:
+        own = self._own
+        if own is None or self.plan is None or scan.t_s - own.t_s > STALE_FIX_S:
+            return
+        x0, y0 = _extrapolate(own, scan.t_s)
+        xs = [x0 + c.dx_m for c in scan.contacts]
+        ys = [y0 + c.dy_m for c in scan.contacts]
+        if self.phase in (SPACING, POLISH, CHECK_HOLD):
+            self._update_gaps(scan.t_s, x0, y0, xs, ys, own.speed_m_s)
+        elif self.phase == CHECK_GROWN and scan.t_s >= self.plan.t_count_s:
+            self._count_traffic(scan.t_s, xs, ys)
+
+    def _update_gaps(self, t_s: float, x0: float, y0: float, xs: list[float], ys: list[float], own_speed: float) -> None:
+        curve = self.plan.curve
+        band_m = 0.5 * self.mission.grow_distance_m
+        reach_m = 2.0 * self.mission.sensors.radar_range_m
+        length = curve.length_m
+        s_own, _ = curve.locate(x0, y0)
+        ahead: list[float] = [math.inf, math.inf]
+        back: list[float] = [math.inf, math.inf]
+        for x, y in zip(xs, ys):
+            s_m, cross_m = curve.locate(x, y)
+            if abs(cross_m) >= band_m:
+                continue
+            for gaps, gap in ((ahead, (s_m - s_own) % length), (back, (s_own - s_m) % length)):
+                if 0.0 < gap < reach_m:
+                    if gap < gaps[0]:
+                        gaps[0], gaps[1] = gap, gaps[0]
+                    elif gap < gaps[1]:
+                        gaps[1] = gap
+        front, behind = ahead[0], back[0]
+        self._gap_front_m, self._gap_behind_m = front, behind
+        mid = 0.5 * (1.0 + self.mission.vehicle.speed_up_factor) * self.mission.vehicle.cruise_speed_m_s
+        for gap_filter, measured in zip(self._filters, (front, behind, ahead[1], back[1]), strict=True):
+            gap_filter.update(t_s, measured, own_speed, mid)
+        if self._counter_estimator is not None:
+            self._counter_estimator.add(t_s, front, behind)
+
+    def _count_traffic(self, t_s: float, xs: list[float], ys: list[float]) -> None:
+        """Step 4's counter: aircraft still moving along Q_k in its direction.
+
+        A contact counts once it has been seen on three consecutive scans inside the band
+        around Q_k, each time moving along Q_k's direction at a plausible speed; single false
+        tracks and decided aircraft crossing on Q'_k the other way never count.
+        """
+        curve = self.plan.curve
+        band_m = 0.5 * self.mission.grow_distance_m
+        dt_s = 0.0 if self._last_scan_t_s is None else t_s - self._last_scan_t_s
+        self._last_scan_t_s = t_s
+        tracks: list[tuple[float, float, float, int]] = []
+        gate_m = self.mission.vehicle.max_speed_m_s * max(dt_s, 0.1) * 2.0 + 4.0 * self.mission.sensors.radar_sigma_m
+        min_advance_m = 0.5 * self.mission.vehicle.cruise_speed_m_s * dt_s
+        for x, y in zip(xs, ys):
+            s_m, cross_m = curve.locate(x, y)
+            if abs(cross_m) >= band_m:
+                continue
+            hits = 1
+            for px, py, ps, phits in self._tracks:
+                if dt_s > 0.0 and math.hypot(x - px, y - py) <= gate_m:
+                    if curve.signed_distance_m(ps, s_m) >= min_advance_m:
+                        hits = phits + 1
+                        break
+            tracks.append((x, y, s_m, hits))
+            if hits == 3:
+                self._check_counter += 1
+        self._tracks = tracks
+
+    # -- the clock ------------------------------------------------------------------------
+
+    def step(self, now_s: float) -> list[Output]:
+        """Advance the phases to ``now_s`` and return what happened plus the setpoint."""
+        self._advance(now_s)
+        setpoint = self._setpoint(now_s)
+        if setpoint is not None:
+            self._outputs.append(setpoint)
+        outputs, self._outputs = self._outputs, []
+        return outputs
+
+    @property
+    def done(self) -> bool:
+        return self.phase in (ON_STATION, FAILED)
+
+    def diagnostics(self) -> Diagnostics:
+        s_m = cross_m = math.nan
+        if self._own is not None and self.plan is not None:
+            projection = self.plan.curve.project(self._own.x_m, self._own.y_m)
+            s_m, cross_m = projection.s_m, projection.cross_track_m
+        return Diagnostics(self._gap_front_m, self._gap_behind_m, s_m, cross_m)
+
+    def _advance(self, now_s: float) -> None:
+        for _ in range(16):  # a long gap in steps can cross several windows at once
+            if not self._advance_once(now_s):
+                return
+
+    def _advance_once(self, now_s: float) -> bool:
+        if self.phase == WAITING:
+            if now_s < self.t0_s:
+                return False
+            return self._start_iteration(self.t0_s, self._length_m, "trigger time t0 reached")
+        current = self.plan
+        if current is None:
+            return False
+        if self.phase == TRANSIT and now_s >= current.t_spacing_s:
+            self._transition(SPACING, now_s, "transit window over: equalise spacing")
+            return True
+        if self.phase == SPACING and now_s >= current.t_polish_s:
+            self._transition(POLISH, now_s, "Lemma 2 window over: proportional polish")
+            self._counter_estimator = CountEstimator(current.curve.length_m, current.t_measure_s, current.t_check_s)
+            self._stale_in_window = False
+            return True
+        if self.phase == POLISH:
+            if now_s >= current.t_measure_s and not self._fix_fresh(now_s):
+                self._stale_in_window = True
+            if now_s >= current.t_check_s:
+                self._decide(current.t_check_s)
+                return True
+            return False
+        if self.phase in (CHECK_GROWN, CHECK_HOLD) and now_s >= current.t_end_s:
+            self._conclude_check(current.t_end_s)
+            return True
+        if self.phase == TO_SUBTASK and self._in_slot(now_s):
+            self._transition(ON_STATION, now_s, "in the slot on the subtask trajectory")
+            return True
+        return False
+
+    # -- the decisions --------------------------------------------------------------------
+
+    def _start_iteration(self, t_start_s: float, length_m: float, reason: str) -> bool:
+        if self.iteration >= self.mission.ata.max_iterations:
+            return self._fail(t_start_s, f"no equal spacing after {self.iteration} curves (the iteration cap)")
+        if length_m < plan.min_length_m(self.mission):
+            return self._fail(t_start_s, f"the next curve ({length_m:.0f} m) would be inadmissible")
+        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s)
+        if new_plan is None:
+            return self._fail(t_start_s, f"no admissible curve of {length_m:.0f} m fits the area")
+        self.plan = new_plan
+        self._length_m = length_m
+        self._decided = False
+        self._check_counter = 0
+        self._tracks = []
+        self._last_scan_t_s = None
+        self._position = _AlongTrackSmoother()
+        for gap_filter in self._filters:
+            gap_filter.update(t_start_s, math.inf, 0.0, 0.0)
+        self._route = self._route_to(new_plan.curve)
+        self._transition(TRANSIT, t_start_s, f"{reason}; curve {self.iteration}: L = {new_plan.length_m:.0f} m")
+        return True
+
+    def _decide(self, t_s: float) -> None:
+        decision = self._make_decision(t_s)
+        self._outputs.append(decision)
+        self._decided = not decision.abstained
+        if self._decided:
+            self.subtask_id = decision.subtask_id
+            self._route = self._route_to(self.plan.grown)
+            self._transition(CHECK_GROWN, t_s, f"decided ({decision.reason}): fly Q'_k the other way")
+        else:
+            self._transition(CHECK_HOLD, t_s, f"abstained ({decision.reason}): hold Q_k")
+
+    def _make_decision(self, t_s: float) -> Decision:
+        current = self.plan
+        k = current.iteration
+
+        def abstain(reason: str, **extra: object) -> Decision:
+            return Decision(t_s=t_s, iteration=k, abstained=True, reason=reason, **extra)
+
+        if self._stale_in_window or self._own is None:
+            return abstain("navigation fix stale during the measuring window")
+        estimate = self._counter_estimator.estimate(
+            self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m
+        )
+        if not estimate.trusted:
+            return abstain(estimate.reason, n_estimate_raw=estimate.raw)
+        n = estimate.n
+        l_c = self._position.estimate(t_s)
+        if l_c is None:
+            return abstain("own arc-length position not measured", n_estimate=n, n_estimate_raw=estimate.raw)
+        length = current.curve.length_m
+        slot_m = length / n
+        offset_m = math.fmod(l_c, slot_m)
+        margin_m = self.boundary_margin_m()
+        if offset_m < margin_m or slot_m - offset_m < margin_m:
+            return abstain(
+                f"l_c = {l_c:.1f} m within {margin_m:.1f} m of a slot boundary",
+                n_estimate=n,
+                n_estimate_raw=estimate.raw,
+            )
+        index = min(n - 1, int(l_c // slot_m))
+        allocation = allocate(n, self.mission.subtasks)
+        subtask_id, rank = allocation.slot_of(index)
+        self.allocation = allocation
+        self.rank = rank
+        self.members = allocation.as_dict().get(subtask_id, allocation.unassigned) if subtask_id else allocation.unassigned
+        return Decision(
+            t_s=t_s,
+            iteration=k,
+            abstained=False,
+            reason=estimate.reason,
+            n_estimate=n,
+            n_estimate_raw=estimate.raw,
+            index_on_curve=index,
+            subtask_id=subtask_id,
+        )
+
+    def boundary_margin_m(self) -> float:
+        """How close to a slot boundary l_c may be: twice the GPS sigma plus a metre.
+
+        l_c is the average of about a hundred fixes, so its own error is a fraction of the GPS
+        sigma; the margin also covers a slowly wandering GPS bias.
+        """
+        return 2.0 * self.mission.sensors.gps_sigma_m + 1.0
+
+    def _conclude_check(self, t_s: float) -> None:
+        current = self.plan
+        established = self._decided and self._check_counter == 0
+        if not self._decided:
+            reason = "still on Q_k: the equal-distance condition was not established"
+        elif self._check_counter:
+            reason = f"saw {self._check_counter} aircraft still on Q_k"
+        else:
+            reason = "nobody left on Q_k: the equal-distance condition holds"
+        self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason))
+        if established:
+            self._assign(t_s)
+            return
+        self.iteration += 1
+        self._start_iteration(t_s, plan.next_length_m(self.mission, current.length_m), "check failed: retry")
+
+    def _assign(self, t_s: float) -> None:
+        self._outputs.append(Assigned(t_s, self.plan.iteration, self.subtask_id, self.rank, self.members))
+        if self.subtask_id is None:
+            self._transition(ON_STATION, t_s, "null subtask: hold on Q'_k")
+            return
+        trajectory = next(s.trajectory_m for s in self.mission.subtasks if s.id == self.subtask_id)
+        self._station_curve = _station_curve(trajectory, self.mission.ata.direction)
+        self._station_t_s = t_s
+        self._route = self._route_to(self._station_curve)
+        self._transition(TO_SUBTASK, t_s, f"fly to {self.subtask_id} as {self.rank + 1} of {self.members}")
+
+    def _fail(self, t_s: float, reason: str) -> bool:
+        self._outputs.append(Failed(t_s, self.iteration, reason))
+        self._transition(FAILED, t_s, f"cannot allocate: {reason}")
+        return True
+
+    def _transition(self, new_phase: str, t_s: float, reason: str) -> None:
+        if new_phase not in TRANSITIONS[self.phase]:
+            raise ProtocolError(f"{self.phase} -> {new_phase} is not in the transition table")
+        old, self.phase = self.phase, new_phase
+        self._outputs.append(PhaseChanged(t_s, self.iteration, old, new_phase, reason))
+
+    # -- steering -------------------------------------------------------------------------
+
+    def _fix_fresh(self, now_s: float) -> bool:
+        return self._own is not None and now_s - self._own.t_s <= STALE_FIX_S
+
+    def _route_to(self, curve: ClosedCurve) -> _Route:
+        if self._own is None:
+            return _Route(curve, None)
+        pose = Pose(self._own.x_m, self._own.y_m, self._own.heading_rad)
+        path = guidance.entry_path(curve, pose, plan.transit_turn_radius_m(self.mission), self.mission.area_m)
+        return _Route(curve, path)
+
+    def _setpoint(self, now_s: float) -> Setpoint | None:
+        own = self._own
+        if self.phase == WAITING or own is None or self._route is None:
+            return None
+        vehicle = self.mission.vehicle
+        speed = vehicle.cruise_speed_m_s
+        front, behind, front2, behind2 = (f.gap_m for f in self._filters)
+        if self.phase == SPACING:
+            speed = bang_bang_speed(front, behind, speed, vehicle.speed_up_factor)
+        elif self.phase == POLISH:
+            speed = polish_speed(front, behind, speed, vehicle.speed_up_factor, self._polish_gain_1_s(now_s), front2, behind2)
+        route = self._route
+        if self.phase in (TO_SUBTASK, ON_STATION) and self._station_curve is not None and route.path is None:
+            speed = self._slot_speed(now_s)
+        if route.path is not None:
+            setpoint, route.path_progress_m, finished = guidance.follow_path(
+                route.path, route.path_progress_m, own, speed, vehicle
+            )
+            if not finished:
+                return Setpoint(now_s, setpoint.speed_m_s, setpoint.yaw_rate_rad_s)
+            route.path = None
+        setpoint = guidance.track_curve(route.curve.project(own.x_m, own.y_m), own, speed, vehicle)
+        return Setpoint(now_s, setpoint.speed_m_s, setpoint.yaw_rate_rad_s)
+
+    def _polish_gain_1_s(self, now_s: float) -> float:
+        """The polish gain, lowered linearly to ``polish_gain_end`` of itself over the window.
+
+        A high gain removes the chatter and the long-wave error fast; a low one lets less
+        radar noise through into the spacing that the n estimate then measures.
+        """
+        current = self.plan
+        progress = (now_s - current.t_polish_s) / max(1e-9, current.t_check_s - current.t_polish_s)
+        progress = min(1.0, max(0.0, progress))
+        end = self.mission.ata.polish_gain_end
+        return self.mission.ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
+
+    def _slot_s(self, now_s: float) -> float:
+        curve = self._station_curve
+        start = self.rank / max(1, self.members) * curve.length_m
+        return curve.wrap_s(start + self._station_speed_m_s * (now_s - self._station_t_s))
+
+    def _slot_error_m(self, now_s: float) -> tuple[float, float]:
+        own = self._own
+        s_m, cross_m = self._station_curve.locate(own.x_m, own.y_m)
+        return self._station_curve.signed_distance_m(s_m, self._slot_s(now_s)), cross_m
+
+    def _slot_speed(self, now_s: float) -> float:
+        vehicle = self.mission.vehicle
+        along, _ = self._slot_error_m(now_s)
+        wanted = self._station_speed_m_s + SLOT_GAIN_1_S * along
+        return min(vehicle.max_speed_m_s, max(max(vehicle.min_speed_m_s, 0.0), wanted))
+
+    def _in_slot(self, now_s: float) -> bool:
+        if self._own is None or self._station_curve is None or (self._route and self._route.path is not None):
+            return False
+        along, cross = self._slot_error_m(now_s)
+        return abs(along) < STATION_TOLERANCE_M and abs(cross) < STATION_TOLERANCE_M
+
+
+def _extrapolate(own: OwnState, t_s: float) -> tuple[float, float]:
+    """Own position at a radar scan's time: the fix and scan clocks rarely coincide."""
+    dt_s = t_s - own.t_s
+    return (
+        own.x_m + own.speed_m_s * math.cos(own.heading_rad) * dt_s,
+        own.y_m + own.speed_m_s * math.sin(own.heading_rad) * dt_s,
+    )
+
+
+def _station_curve(trajectory_m: tuple[tuple[float, float], ...], direction: int) -> ClosedCurve:
+    return ClosedCurve.from_polygon(trajectory_m, direction=direction)
+
+
+class _AlongTrackSmoother:
+    """Own arc-length position l_c from many fixes: mean of (s - integral of speed) + integral.
+
+    Integrating the aircraft's own measured speed removes its motion, so averaging a window
+    of fixes reduces GPS noise without the lag a plain low-pass filter would add.
+    """
+
+    __slots__ = ("window_s", "_samples", "_integral_m", "_unwrapped_m", "_last", "_length_m")
+
+    def __init__(self, window_s: float = 10.0) -> None:
+        self.window_s = window_s
+        self._samples: deque[tuple[float, float]] = deque()  # (t_s, unwrapped s - integral)
+        self._integral_m = 0.0
+        self._unwrapped_m = 0.0
+        self._last: tuple[float, float, float] | None = None  # (t_s, s_m, speed_m_s)
+        self._length_m = 0.0
+
+    def add(self, t_s: float, s_m: float, speed_m_s: float, length_m: float) -> None:
+        self._length_m = length_m
+        if self._last is None:
+            self._unwrapped_m = s_m
+        else:
+            last_t, last_s, last_speed = self._last
+            self._unwrapped_m += math.remainder(s_m - last_s, length_m)
+            self._integral_m += 0.5 * (speed_m_s + last_speed) * (t_s - last_t)
+        self._last = (t_s, s_m, speed_m_s)
+        self._samples.append((t_s, self._unwrapped_m - self._integral_m))
+        while self._samples[0][0] < t_s - self.window_s:
+            self._samples.popleft()
+
+    def estimate(self, t_s: float) -> float | None:
+        """l_c at ``t_s`` in [0, L), or None with too few fixes to average."""
+        if len(self._samples) < 5 or self._last is None:
+            return None
+        offset = sum(o for _, o in self._samples) / len(self._samples)
+        last_t, _, last_speed = self._last
+        position = offset + self._integral_m + last_speed * (t_s - last_t)
+        return math.fmod(math.fmod(position, self._length_m) + self._length_m, self._length_m)

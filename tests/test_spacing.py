@@ -1,0 +1,151 @@
+"""The equal-distance laws on an ideal ring: Lemma 2, the period-2 chatter, and its fix."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ata_companion.core.spacing import CountEstimator, GapFilter, bang_bang_speed, polish_speed
+
+V_F = 18.0
+K_UP = 1.5
+
+
+def ring_gaps(s: np.ndarray, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gap ahead and behind of every aircraft on a ring (sorted by construction)."""
+    order = np.argsort(s)
+    ahead = np.empty_like(s)
+    ahead[order] = np.mod(np.roll(s[order], -1) - s[order], length)
+    behind = np.empty_like(s)
+    behind[order] = np.mod(s[order] - np.roll(s[order], 1), length)
+    return ahead, behind
+
+
+def fly(n: int, length: float, seconds: float, dt: float, law, s0: np.ndarray, noise_m: float = 0.0, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    s = s0.copy()
+    for _ in range(int(round(seconds / dt))):
+        ahead, behind = ring_gaps(s, length)
+        if noise_m:
+            ahead = ahead + rng.normal(0, noise_m, n)
+            behind = behind + rng.normal(0, noise_m, n)
+        v = np.array([law(i, ahead[i], behind[i], v_now) for i, v_now in enumerate(np.zeros(n))])
+        s = np.mod(s + v * dt, length)
+    return s
+
+
+def gap_error(s: np.ndarray, length: float) -> float:
+    ahead, _ = ring_gaps(s, length)
+    return float(np.max(np.abs(ahead - length / len(s))))
+
+
+def clustered(n: int, length: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.uniform(0.0, 0.3 * length, n))
+
+
+def bang(i, ahead, behind, _v):
+    return bang_bang_speed(ahead, behind, V_F, K_UP)
+
+
+@pytest.mark.parametrize("n", [16, 32])
+def test_bang_bang_settles_within_lemma_2_but_chatters(n: int) -> None:
+    dt = 0.05
+    length = n * 100.0
+    window = length / ((K_UP - 1.0) * V_F)  # Lemma 2
+    s = fly(n, length, window, dt, bang, clustered(n, length, n))
+    chatter = n * (K_UP - 1.0) * V_F * dt / (2.0 * math.pi)
+    error = gap_error(s, length)
+    assert error < 3.0 * chatter + 1.0, "bang-bang did not settle within Lemma 2's window"
+    assert error > 0.1 * chatter, "no chatter: the test would not show the fix"
+
+
+def test_polish_removes_the_chatter() -> None:
+    n, dt = 32, 0.05
+    length = n * 100.0
+    window = length / ((K_UP - 1.0) * V_F)
+    s = fly(n, length, window, dt, bang, clustered(n, length, 3))
+    before = gap_error(s, length)
+    s = fly(n, length, 60.0, dt, lambda i, a, b, v: polish_speed(a, b, V_F, K_UP, 0.5), s)
+    after = gap_error(s, length)
+    assert after < 0.05, f"polish left {after:.3f} m"
+    assert after < before / 20.0
+
+
+def test_a_deadband_makes_the_bang_bang_law_worse() -> None:
+    n, dt = 32, 0.05
+    length = n * 100.0
+    window = length / ((K_UP - 1.0) * V_F)
+    start = clustered(n, length, 5)
+    plain = gap_error(fly(n, length, window, dt, bang, start), length)
+    deadband = 5.0
+
+    def banded(i, ahead, behind, _v):
+        return K_UP * V_F if ahead > behind + deadband else V_F
+
+    banded_error = gap_error(fly(n, length, window, dt, banded, start), length)
+    assert banded_error > plain
+
+
+def test_polish_with_filtered_noisy_gaps_keeps_the_spacing_tight() -> None:
+    n, dt, sigma = 32, 0.1, 3.0
+    length = n * 90.0
+    start = np.sort(np.arange(n) * length / n + np.random.default_rng(1).normal(0, 5.0, n))
+    mid = 0.5 * (1 + K_UP) * V_F
+    fronts = [GapFilter(+1.0, 3.0, reset_jump_m=30.0) for _ in range(n)]
+    behinds = [GapFilter(-1.0, 3.0, reset_jump_m=30.0) for _ in range(n)]
+    speeds = np.full(n, mid)
+    rng = np.random.default_rng(2)
+    s = start.copy()
+    t = 0.0
+    for _ in range(1500):
+        ahead, behind = ring_gaps(s, length)
+        ahead = ahead + rng.normal(0, sigma, n)
+        behind = behind + rng.normal(0, sigma, n)
+        for i in range(n):
+            fa = fronts[i].update(t, ahead[i], speeds[i], mid)
+            fb = behinds[i].update(t, behind[i], speeds[i], mid)
+            speeds[i] = polish_speed(fa, fb, V_F, K_UP, 0.5)
+        s = np.mod(s + speeds * dt, length)
+        t += dt
+    assert gap_error(s, length) < 2.0
+
+
+def test_count_estimator_trusts_a_clean_ring_and_abstains_near_half() -> None:
+    length = 3000.0
+    clean = CountEstimator(length, 0.0, 90.0)
+    for k in range(900):
+        clean.add(k * 0.1, 100.0, 100.0)
+    estimate = clean.estimate(max_gap_m=142.0)
+    assert estimate.trusted and estimate.n == 30
+
+    ambiguous = CountEstimator(length, 0.0, 90.0)
+    for k in range(900):
+        ambiguous.add(k * 0.1, length / 30.5, length / 30.5)
+    assert not ambiguous.estimate(max_gap_m=142.0).trusted
+
+
+def test_count_estimator_abstains_when_a_neighbour_is_out_of_range() -> None:
+    estimator = CountEstimator(3000.0, 0.0, 90.0)
+    for k in range(900):
+        estimator.add(k * 0.1, math.inf, 100.0)
+    assert not estimator.estimate(max_gap_m=142.0).trusted
+
+
+def test_equal_distance_needs_both_neighbours_finite() -> None:
+    """inf = inf is not 'equal distance': the estimator never sees such a scan as a sample."""
+    estimator = CountEstimator(3000.0, 0.0, 10.0)
+    for k in range(100):
+        estimator.add(k * 0.1, math.inf, math.inf)
+    result = estimator.estimate(max_gap_m=142.0)
+    assert not result.trusted and result.n is None
+
+
+def test_count_estimator_abstains_when_the_gap_nears_radar_range() -> None:
+    estimator = CountEstimator(30 * 148.0, 0.0, 90.0)
+    for k in range(900):
+        estimator.add(k * 0.1, 148.0, 148.0)
+    result = estimator.estimate(max_gap_m=0.95 * 150.0)
+    assert not result.trusted and "radar range" in result.reason
