@@ -18,12 +18,13 @@ from collections.abc import Sequence
 from ata_companion.errors import AtaError
 
 EXIT_USAGE = 2
+_SUBCOMMANDS = ("simulate", "campaign", "run", "trigger")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    if "--sitl" in args:
+    if "--sitl" in args and not (args and args[0] in _SUBCOMMANDS):
         from ata_companion import sitl_demo
 
         demo = argparse.ArgumentParser(prog="ata-companion --sitl", description=sitl_demo.__doc__.splitlines()[0])
@@ -54,17 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--sitl", action="store_true", help="run the laptop demo (see the epilog)")
     sub = parser.add_subparsers(dest="command")
-    from ata_companion import campaign, simulate_cmd
+    from ata_companion import agent_cli, campaign, simulate_cmd
 
     simulate_cmd.add_parser(sub)
     campaign.add_parser(sub)
-    try:
-        from ata_companion import agent_cli
-    except ImportError:  # the MAVLink shell is optional for the pure commands
-        agent_cli = None
-    if agent_cli is not None:
-        agent_cli.add_run_parser(sub)
-        agent_cli.add_trigger_parser(sub)
+    agent_cli.add_run_parser(sub)
+    agent_cli.add_trigger_parser(sub)
     return parser
 
 

@@ -244,6 +244,7 @@ def summarise(
         "expected": expected,
         "correct": outcome == "allocated" and allocation == expected,
         "iterations": (max(iterations) + 1) if iterations else 0,
+        "min_iterations": min_iterations(spec, vehicles),
         "abstentions": abstentions,
         "t_allocated_s": t_allocated,
         "t_on_station_s": t_on_station_s if outcome == "allocated" else None,
@@ -251,6 +252,17 @@ def summarise(
         "bound_s": bound_s,
         "wall_s": round(wall_s, 3),
     }
+
+
+def min_iterations(spec, vehicles: int) -> int:
+    """How many curves the schedule needs at the least: the first one short enough for n."""
+    length = plan.first_length_m(spec)
+    limit = spec.ata.spacing_limit_fraction * spec.sensors.radar_range_m
+    for k in range(spec.ata.max_iterations):
+        if length / vehicles <= limit:
+            return k + 1
+        length = plan.next_length_m(spec, length)
+    return spec.ata.max_iterations + 1
 
 
 def _event(vehicle: int, out: object) -> dict[str, Any]:

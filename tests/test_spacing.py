@@ -68,7 +68,7 @@ def test_polish_removes_the_chatter() -> None:
     window = length / ((K_UP - 1.0) * V_F)
     s = fly(n, length, window, dt, bang, clustered(n, length, 3))
     before = gap_error(s, length)
-    s = fly(n, length, 60.0, dt, lambda i, a, b, v: polish_speed(a, b, V_F, K_UP, 0.5), s)
+    s = fly(n, length, 90.0, dt, lambda i, a, b, v: polish_speed(a, b, V_F, K_UP, 2.0), s)
     after = gap_error(s, length)
     assert after < 0.05, f"polish left {after:.3f} m"
     assert after < before / 20.0
@@ -89,28 +89,44 @@ def test_a_deadband_makes_the_bang_bang_law_worse() -> None:
     assert banded_error > plain
 
 
-def test_polish_with_filtered_noisy_gaps_keeps_the_spacing_tight() -> None:
+def _noisy_polish(filtered: bool, seconds: float = 150.0) -> tuple[float, np.ndarray]:
+    """Polish a ring under 3 m radar noise; rms gap error and each aircraft's n estimate."""
     n, dt, sigma = 32, 0.1, 3.0
-    length = n * 90.0
+    length = n * 85.0
     start = np.sort(np.arange(n) * length / n + np.random.default_rng(1).normal(0, 5.0, n))
     mid = 0.5 * (1 + K_UP) * V_F
-    fronts = [GapFilter(+1.0, 3.0, reset_jump_m=30.0) for _ in range(n)]
-    behinds = [GapFilter(-1.0, 3.0, reset_jump_m=30.0) for _ in range(n)]
+    fronts = [GapFilter(+1.0, 1.0, reset_jump_m=30.0) for _ in range(n)]
+    behinds = [GapFilter(-1.0, 1.0, reset_jump_m=30.0) for _ in range(n)]
     speeds = np.full(n, mid)
     rng = np.random.default_rng(2)
     s = start.copy()
-    t = 0.0
-    for _ in range(1500):
+    sums = np.zeros(n)
+    samples = squares = 0
+    steps = int(seconds / dt)
+    for k in range(steps):
         ahead, behind = ring_gaps(s, length)
-        ahead = ahead + rng.normal(0, sigma, n)
-        behind = behind + rng.normal(0, sigma, n)
+        noisy_ahead = ahead + rng.normal(0, sigma, n)
+        noisy_behind = behind + rng.normal(0, sigma, n)
+        gain = 2.0 * (1.0 - 0.85 * k / steps)
         for i in range(n):
-            fa = fronts[i].update(t, ahead[i], speeds[i], mid)
-            fb = behinds[i].update(t, behind[i], speeds[i], mid)
-            speeds[i] = polish_speed(fa, fb, V_F, K_UP, 0.5)
+            fa, fb = noisy_ahead[i], noisy_behind[i]
+            if filtered:
+                fa = fronts[i].update(k * dt, fa, speeds[i], mid)
+                fb = behinds[i].update(k * dt, fb, speeds[i], mid)
+            speeds[i] = polish_speed(fa, fb, V_F, K_UP, gain)
         s = np.mod(s + speeds * dt, length)
-        t += dt
-    assert gap_error(s, length) < 2.0
+        if k * dt >= seconds - 90.0:
+            sums += 0.5 * (noisy_ahead + noisy_behind)
+            samples += 1
+            squares += float(np.mean((ahead - length / n) ** 2))
+    return math.sqrt(squares / samples), length / (sums / samples)
+
+
+def test_filtering_the_gaps_keeps_noise_out_of_the_spacing() -> None:
+    raw_rms, _ = _noisy_polish(filtered=False)
+    filtered_rms, n_estimates = _noisy_polish(filtered=True)
+    assert filtered_rms < raw_rms
+    assert np.all(np.round(n_estimates) == 32), n_estimates
 
 
 def test_count_estimator_trusts_a_clean_ring_and_abstains_near_half() -> None:

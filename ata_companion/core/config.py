@@ -80,7 +80,7 @@ class AtaParams:
     measure_s: float = 90.0
     polish_gain_1_s: float = 2.0
     polish_gain_end: float = 0.15
-    gap_filter_s: float = 3.0
+    gap_filter_s: float = 1.0
     control_period_s: float = 0.1
 
 

@@ -90,6 +90,10 @@ SLOT_GAIN_1_S = 0.2
 """Speed change per metre of slot error (a 5 s time constant on the slot error)."""
 
 
+PHASE_SPEED_M_S = 0.5
+"""Peak speed of the phase steering: gentle next to the spacing law."""
+
+
 class ProtocolError(Exception):
     """A transition the table does not allow: a bug in the machine, never a flight event."""
 
@@ -431,11 +435,12 @@ class AtaMachine:
             return None
         vehicle = self.mission.vehicle
         speed = vehicle.cruise_speed_m_s
-        front, behind, front2, behind2 = (f.gap_m for f in self._filters)
         if self.phase == SPACING:
-            speed = bang_bang_speed(front, behind, speed, vehicle.speed_up_factor)
+            speed = bang_bang_speed(self._gap_front_m, self._gap_behind_m, speed, vehicle.speed_up_factor)
         elif self.phase == POLISH:
+            front, behind, front2, behind2 = (f.gap_m for f in self._filters)
             speed = polish_speed(front, behind, speed, vehicle.speed_up_factor, self._polish_gain_1_s(now_s), front2, behind2)
+            speed = min(vehicle.speed_up_factor * vehicle.cruise_speed_m_s, max(vehicle.cruise_speed_m_s, speed + self._phase_correction_m_s(now_s, front, behind)))
         route = self._route
         if self.phase in (TO_SUBTASK, ON_STATION) and self._station_curve is not None and route.path is None:
             speed = self._slot_speed(now_s)
@@ -448,6 +453,30 @@ class AtaMachine:
             route.path = None
         setpoint = guidance.track_curve(route.curve.project(own.x_m, own.y_m), own, speed, vehicle)
         return Setpoint(now_s, setpoint.speed_m_s, setpoint.yaw_rate_rad_s)
+
+    def _phase_correction_m_s(self, now_s: float, front_m: float, behind_m: float) -> float:
+        """Common-mode steering of the fleet's phase to the middle of the slots.
+
+        The subtask boundaries sit at multiples of d_n = L_k / n from the reference point;
+        aircraft near one must abstain. Every aircraft predicts where it will be at the
+        decision time (the fleet moves at the mid speed) and nudges itself towards the middle
+        of its slot. All aircraft share the same phase, so they all nudge alike: the gaps do
+        not change, the whole formation slides until no one sits on a boundary. The push is a
+        sine of the phase, so aircraft straddling a boundary are pushed apart only gently.
+        """
+        if not (math.isfinite(front_m) and math.isfinite(behind_m)) or self._own is None:
+            return 0.0
+        current = self.plan
+        length = current.curve.length_m
+        n = round(2.0 * length / (front_m + behind_m))
+        if n < 2:
+            return 0.0
+        slot_m = length / n
+        vehicle = self.mission.vehicle
+        mid_speed = 0.5 * (1.0 + vehicle.speed_up_factor) * vehicle.cruise_speed_m_s
+        s_m, _ = current.curve.locate(self._own.x_m, self._own.y_m)
+        predicted = s_m + mid_speed * (current.t_check_s - now_s)
+        return PHASE_SPEED_M_S * math.sin(2.0 * math.pi * math.fmod(predicted, slot_m) / slot_m)
 
     def _polish_gain_1_s(self, now_s: float) -> float:
         """The polish gain, lowered linearly to ``polish_gain_end`` of itself over the window.
