@@ -136,7 +136,7 @@ class AtaMachine:
         self._outputs: list[Output] = []
         self._gap_front_m = math.inf
         self._gap_behind_m = math.inf
-        jump_m = 6.0 * mission.sensors.radar_sigma_m + 10.0
+        jump_m = 5.0 * mission.sensors.radar_sigma_m + 3.0
         self._filters = tuple(GapFilter(sign, mission.ata.gap_filter_s, reset_jump_m=jump_m) for sign in (1.0, -1.0, 1.0, -1.0))
         self._counter_estimator: CountEstimator | None = None
         self._stale_in_window = False
@@ -200,9 +200,15 @@ class AtaMachine:
         front, behind = ahead[0], back[0]
         self._gap_front_m, self._gap_behind_m = front, behind
         mid = 0.5 * (1.0 + self.mission.vehicle.speed_up_factor) * self.mission.vehicle.cruise_speed_m_s
+        predicted = [f.gap_m for f in self._filters[:2]]
         for gap_filter, measured in zip(self._filters, (front, behind, ahead[1], back[1]), strict=True):
             gap_filter.update(t_s, measured, own_speed, mid)
         if self._counter_estimator is not None:
+            # A missed contact makes a gap jump to the next neighbour's: such scans are gaps in
+            # the record, not samples (they would bias n low by the miss rate).
+            gate_m = self._filters[0].reset_jump_m
+            if abs(front - predicted[0]) > gate_m or abs(behind - predicted[1]) > gate_m:
+                front = behind = math.inf
             self._counter_estimator.add(t_s, front, behind)
 
     def _count_traffic(self, t_s: float, xs: list[float], ys: list[float]) -> None:

@@ -65,22 +65,28 @@ class GapFilter:
     The gap changes at (neighbour speed - own speed); the own speed is known exactly (it is
     what the aircraft flies), the neighbour's is estimated as the mid speed plus a tracked
     offset. ``sign`` is +1 for the gap ahead (d_f' = v_front - v_own) and -1 for the gap
-    behind (d_h' = v_own - v_behind). A measurement far outside the noise (a different
-    neighbour, a track reappearing) restarts the tracker instead of being averaged in.
+    behind (d_h' = v_own - v_behind). A measurement far outside the noise is an outlier
+    (a missed contact makes the gap jump to the next neighbour's): it is skipped, and only
+    when outliers persist for ``restart_after`` scans (a new neighbour) does the tracker
+    restart on them.
     """
 
     sign: float
     time_constant_s: float
     reset_jump_m: float
+    restart_after: int = 5
     gap_m: float = math.inf
     offset_m_s: float = 0.0
     last_t_s: float | None = None
+    outliers: int = 0
 
     def update(self, t_s: float, measured_gap_m: float, own_speed_m_s: float, mid_speed_m_s: float) -> float:
         if not math.isfinite(measured_gap_m):
-            self.gap_m = math.inf
-            self.offset_m_s = 0.0
-            self.last_t_s = t_s
+            self.outliers += 1
+            if self.outliers >= self.restart_after or not math.isfinite(self.gap_m) or self.last_t_s is None:
+                self.gap_m = math.inf
+                self.offset_m_s = 0.0
+                self.last_t_s = t_s
             return self.gap_m
         if self.last_t_s is None or not math.isfinite(self.gap_m) or self.time_constant_s <= 0.0:
             return self._restart(t_s, measured_gap_m)
@@ -90,7 +96,12 @@ class GapFilter:
         predicted = self.gap_m + rate * dt_s
         residual = measured_gap_m - predicted
         if abs(residual) > self.reset_jump_m:
-            return self._restart(t_s, measured_gap_m)
+            self.outliers += 1
+            if self.outliers >= self.restart_after:
+                return self._restart(t_s, measured_gap_m)
+            self.gap_m = predicted
+            return self.gap_m
+        self.outliers = 0
         alpha = min(1.0, dt_s / self.time_constant_s) if dt_s > 0.0 else 0.0
         beta = alpha * alpha / 2.0
         self.gap_m = predicted + alpha * residual
@@ -99,6 +110,7 @@ class GapFilter:
         return self.gap_m
 
     def _restart(self, t_s: float, measured_gap_m: float) -> float:
+        self.outliers = 0
         self.gap_m = measured_gap_m
         self.offset_m_s = 0.0
         self.last_t_s = t_s

@@ -1,0 +1,101 @@
+"""The common plan: windows, the shrink schedule and the paper's bound, from the mission alone."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from ata_companion.core import plan
+from ata_companion.mission import load_mission, parse_mission
+from tests.missions import square_mission_document
+
+MONTEREY = "mission_configs/monterey_bay.yaml"
+
+
+def test_plan_is_a_pure_function_of_the_mission() -> None:
+    spec = load_mission(MONTEREY).spec
+    again = load_mission(MONTEREY).spec
+    a = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 100.0)
+    b = plan.plan_iteration(again, 0, plan.first_length_m(again), 100.0)
+    assert a is not None and b is not None
+    assert (a.t_spacing_s, a.t_polish_s, a.t_check_s, a.t_count_s, a.t_end_s) == (
+        b.t_spacing_s, b.t_polish_s, b.t_check_s, b.t_count_s, b.t_end_s,
+    )
+    assert (a.curve.vertices_m == b.curve.vertices_m).all()
+
+
+def test_windows_follow_lemmas_1_and_2() -> None:
+    spec = load_mission(MONTEREY).spec
+    p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    v_f = spec.vehicle.cruise_speed_m_s
+    lemma_1 = (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.area_diagonal_m) / v_f
+    assert p.t_spacing_s >= lemma_1
+    lemma_2 = p.curve.length_m / ((spec.vehicle.speed_up_factor - 1) * v_f)
+    assert p.t_polish_s - p.t_spacing_s == pytest.approx(lemma_2)
+    assert p.t_measure_s < p.t_check_s < p.t_count_s < p.t_end_s
+    # Counting starts only when every decided aircraft can have reached Q'_k.
+    assert p.t_count_s - p.t_check_s >= (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
+
+
+def test_grow_distance_defaults_to_half_the_radar_range() -> None:
+    spec = load_mission(MONTEREY).spec
+    assert spec.grow_distance_m == pytest.approx(spec.sensors.radar_range_m / 2)
+
+
+def test_grown_curve_stays_inside_the_area() -> None:
+    from shapely.geometry import Polygon
+
+    spec = load_mission(MONTEREY).spec
+    p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    area = Polygon(spec.area_m)
+    assert area.contains(Polygon(p.grown.vertices_m))
+    assert p.grown.direction == -p.curve.direction
+
+
+def _schedule(spec, n: int) -> tuple[int, float]:
+    """Curves and time until the first curve short enough for n aircraft (L <= n d_s)."""
+    length = plan.first_length_m(spec)
+    elapsed = 0.0
+    for k in range(10_000):
+        p = plan.plan_iteration(spec, k, length, elapsed)
+        if p is None:
+            break
+        elapsed = p.t_end_s
+        if length <= n * spec.sensors.radar_range_m * spec.ata.spacing_limit_fraction:
+            return k + 1, elapsed
+        length = plan.next_length_m(spec, length)
+    return -1, elapsed
+
+
+def test_geometric_schedule_needs_a_few_curves_where_the_paper_needs_dozens() -> None:
+    """32 fixed-wing aircraft, 4 x 4 km, d_s = 150 m: the paper's L - d_s takes days."""
+    document = square_mission_document(side_m=4000.0)
+    geometric = parse_mission(document).spec
+    paper = dataclasses.replace(geometric, ata=dataclasses.replace(geometric.ata, shrink="paper"))
+    curves_geometric, time_geometric = _schedule(geometric, 32)
+    curves_paper, time_paper = _schedule(paper, 32)
+    assert curves_geometric <= 3
+    assert time_geometric < 2.0 * 3600
+    assert curves_paper > 60
+    assert time_paper > 24 * 3600
+
+
+def test_fleet_size_hint_starts_short() -> None:
+    document = square_mission_document(side_m=4000.0)
+    document["ata"]["fleet_size_hint"] = 20
+    spec = parse_mission(document).spec
+    assert plan.first_length_m(spec) == pytest.approx(0.9 * 20 * spec.sensors.radar_range_m)
+
+
+def test_paper_bound_is_the_formula_of_eq_6() -> None:
+    spec = load_mission(MONTEREY).spec
+    l_0 = plan.largest_curve(spec).length_m
+    d_s = spec.sensors.radar_range_m
+    v_f = spec.vehicle.cruise_speed_m_s
+    w = spec.vehicle.max_yaw_rate_rad_s
+    t_t = 4 * math.pi / w + spec.area_diagonal_m / v_f
+    t_0 = l_0 / ((spec.vehicle.speed_up_factor - 1) * v_f)
+    expected = math.ceil(l_0 / d_s) * (t_t + t_0 + (l_0 + 4 * math.pi * v_f / w + d_s) / v_f)
+    assert plan.paper_bound_s(spec) == pytest.approx(expected)
