@@ -19,12 +19,13 @@ from typing import Any
 
 from ata_companion import lockstep
 from ata_companion.errors import ConfigError
-from ata_companion.mission import load_mission
+from ata_companion.simulate_cmd import load_with_overrides
 
 
 @dataclass(frozen=True, slots=True)
 class Job:
     config: str | None
+    fleet_size_hint: str | None
     vehicles: int
     seed: int
     noisy: bool
@@ -33,6 +34,8 @@ class Job:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("campaign", help="Monte-Carlo sweep of lockstep runs over fleet sizes and seeds")
     parser.add_argument("--config", metavar="FILE", default=None, help="mission file (default: the built-in mission)")
+    parser.add_argument("--fleet-size-hint", metavar="N|none", default=None,
+                        help="override the mission's ata.fleet_size_hint (none: start on the largest curve)")
     parser.add_argument("--sizes", default="32", help="fleet sizes, e.g. 6,8,16,32,64,128")
     parser.add_argument("--seeds", default="1-10", help="seeds, e.g. 1-20 or 1,5,9")
     parser.add_argument("--noise", choices=("off", "on", "both"), default="both")
@@ -59,17 +62,17 @@ def parse_numbers(text: str, option: str) -> list[int]:
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    mission = load_mission(job.config)
+    mission = load_with_overrides(job.config, job.fleet_size_hint)
     noise = lockstep.Noise.of_mission(mission) if job.noisy else lockstep.Noise()
     return lockstep.simulate(mission, job.vehicles, job.seed, noise, record_period_s=1e9).summary
 
 
 def run(args: argparse.Namespace) -> int:
-    load_mission(args.config)  # fail fast, in the parent, on a bad file
+    load_with_overrides(args.config, args.fleet_size_hint)  # fail fast, in the parent, on a bad file
     sizes = parse_numbers(args.sizes, "--sizes")
     seeds = parse_numbers(args.seeds, "--seeds")
     noise_modes = {"off": [False], "on": [True], "both": [False, True]}[args.noise]
-    jobs = [Job(args.config, n, s, noisy) for noisy in noise_modes for n in sizes for s in seeds]
+    jobs = [Job(args.config, args.fleet_size_hint, n, s, noisy) for noisy in noise_modes for n in sizes for s in seeds]
     results: list[dict[str, Any]] = []
     out = open(args.out, "a", encoding="utf-8") if args.out else None
     try:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
 from ata_companion import lockstep, report
 from ata_companion.errors import ConfigError
-from ata_companion.mission import load_mission
+from ata_companion.mission import Mission, load_mission
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -27,14 +28,36 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", metavar="S", type=int, default=1, help="random seed (default 1)")
 
 
+    parser.add_argument("--fleet-size-hint", metavar="N|none", default=None,
+                        help="override the mission's ata.fleet_size_hint (none: start on the largest curve)")
+
+
 def check_fleet_arguments(args: argparse.Namespace) -> None:
     if args.vehicles < 1:
         raise ConfigError("--vehicles", "must be at least 1", args.vehicles)
 
 
+def load_with_overrides(config: str | None, fleet_size_hint: str | None) -> Mission:
+    """The mission file, with the command line's fleet-size hint if one was given."""
+    mission = load_mission(config)
+    if fleet_size_hint is None:
+        return mission
+    if fleet_size_hint.lower() == "none":
+        hint = None
+    else:
+        try:
+            hint = int(fleet_size_hint)
+        except ValueError:
+            raise ConfigError("--fleet-size-hint", "expected a whole number or 'none'", fleet_size_hint) from None
+        if hint < 2:
+            raise ConfigError("--fleet-size-hint", "must be at least 2", hint)
+    spec = dataclasses.replace(mission.spec, ata=dataclasses.replace(mission.spec.ata, fleet_size_hint=hint))
+    return dataclasses.replace(mission, spec=spec)
+
+
 def run(args: argparse.Namespace) -> int:
     check_fleet_arguments(args)
-    mission = load_mission(args.config)
+    mission = load_with_overrides(args.config, args.fleet_size_hint)
     noise_on = bool(mission.simulation.get("noise", False)) if args.noise is None else args.noise
     noise = lockstep.Noise.of_mission(mission) if noise_on else lockstep.Noise()
     result = lockstep.simulate(mission, args.vehicles, args.seed, noise)

@@ -31,8 +31,14 @@ gps:
 
 ata:
   direction: ccw
-  min_spacing_m: 50.0
+  # After a failed curve the next is L_k * min_spacing_m / radar.range_m long: if L_k was too
+  # long for the fleet (L_k > n d_s), the next spacing still exceeds min_spacing_m, the
+  # closest spacing at which this radar counts the fleet reliably.
+  min_spacing_m: 75.0
   shrink: geometric
+  # Operators know the fleet has at least 20 aircraft: start on 0.9 * 20 * d_s = 2700 m
+  # instead of the largest curve (8.2 km, too long for fewer than 58 aircraft).
+  fleet_size_hint: 20
 
 subtasks:
   - id: moss_landing_coast   # middle right, the largest share

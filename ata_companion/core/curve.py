@@ -33,7 +33,7 @@ DEFAULT_CURVATURE_WINDOW_M = 12.0
 # of the curve, where the answer found is at most ~spacing / 2 farther than the best.
 _PROJECT_NEIGHBOURS = 2
 
-_GRID_CELL_M = 8.0
+_GRID_CELL_M = 5.0
 _GRID_REACH_M = 30.0
 _GRID_SURE_M = _GRID_REACH_M - _GRID_CELL_M * math.sqrt(2.0)
 """Within this distance of the curve, the closest segment is always among a cell's candidates."""
@@ -52,6 +52,13 @@ class Projection:
     heading_rad: float
     curvature_1_m: float
     distance_m: float
+
+
+def _segment_distance(x: float, y: float, row: tuple[float, float, float, float, float, float]) -> float:
+    ax, ay, dx, dy, inv_len2, _ = row
+    rx, ry = x - ax, y - ay
+    t = min(1.0, max(0.0, (rx * dx + ry * dy) * inv_len2))
+    return math.hypot(rx - t * dx, ry - t * dy)
 
 
 def _wrap_pi(angle_rad: float) -> float:
@@ -426,13 +433,23 @@ class ClosedCurve:
         """
         if self._grid is None:
             cell, reach = _GRID_CELL_M, _GRID_REACH_M
+            rows = self._merged_rows()
             grid: dict[tuple[int, int], list[int]] = {}
-            for seg, (ax, ay, dx, dy, _, _) in enumerate(self._merged_rows()):
+            for seg, (ax, ay, dx, dy, _, _) in enumerate(rows):
                 bx, by = ax + dx, ay + dy
                 for cx in range(math.floor((min(ax, bx) - reach) / cell), math.floor((max(ax, bx) + reach) / cell) + 1):
                     for cy in range(math.floor((min(ay, by) - reach) / cell), math.floor((max(ay, by) + reach) / cell) + 1):
                         grid.setdefault((cx, cy), []).append(seg)
-            self._grid = {key: tuple(value) for key, value in grid.items()}
+            # Keep only segments that can be the closest for some point of the cell: within
+            # (closest distance from the cell centre + the cell's diagonal) of that centre.
+            diagonal = cell * math.sqrt(2.0)
+            pruned: dict[tuple[int, int], tuple[int, ...]] = {}
+            for (cx, cy), segs in grid.items():
+                px, py = (cx + 0.5) * cell, (cy + 0.5) * cell
+                distances = [_segment_distance(px, py, rows[seg]) for seg in segs]
+                limit = min(distances) + diagonal
+                pruned[(cx, cy)] = tuple(seg for seg, d in zip(segs, distances) if d <= limit)
+            self._grid = pruned
         return self._grid
 
     def _merged_rows(self) -> list[tuple[float, float, float, float, float, float]]:

@@ -134,18 +134,19 @@ class CountEstimator:
     The window is split in halves: an estimate that rounds differently in its two halves is
     not stable, and one whose distance to the nearest integer plus four standard errors
     reaches 0.5 is not sure; both make the aircraft abstain (Step 4 turns that into a retry).
-    Samples within ``correlation_s`` are treated as one when counting independent samples,
-    because the gaps themselves wander on that time scale.
+    The standard error comes from batch means over blocks of ``block_s``: radar noise is
+    independent scan to scan, but the gaps themselves wander over seconds, and block means
+    see both without assuming either.
     """
 
     curve_length_m: float
     window_start_s: float
     window_end_s: float
-    correlation_s: float = 1.0
+    block_s: float = 2.0
     missing: int = 0
     _sums: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    _squares: list[float] = field(default_factory=lambda: [0.0, 0.0])
     _counts: list[int] = field(default_factory=lambda: [0, 0])
+    _blocks: dict[int, list[float]] = field(default_factory=dict)
 
     def add(self, t_s: float, gap_front_m: float, gap_behind_m: float) -> None:
         if not self.window_start_s <= t_s < self.window_end_s:
@@ -156,8 +157,10 @@ class CountEstimator:
         half = 0 if t_s < 0.5 * (self.window_start_s + self.window_end_s) else 1
         mean_gap = 0.5 * (gap_front_m + gap_behind_m)
         self._sums[half] += mean_gap
-        self._squares[half] += mean_gap * mean_gap
         self._counts[half] += 1
+        block = self._blocks.setdefault(int((t_s - self.window_start_s) // self.block_s), [0.0, 0.0])
+        block[0] += mean_gap
+        block[1] += 1.0
 
     def estimate(self, max_gap_m: float) -> CountEstimate:
         total = sum(self._counts)
@@ -166,12 +169,15 @@ class CountEstimator:
         if self.missing > total:
             return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans")
         mean = sum(self._sums) / total
-        if mean > max_gap_m:
-            return CountEstimate(None, self.curve_length_m / mean, False, f"gap {mean:.1f} m too close to radar range")
-        variance = max(0.0, sum(self._squares) / total - mean * mean)
-        independent = max(1.0, (self.window_end_s - self.window_start_s) / self.correlation_s)
         raw = self.curve_length_m / mean
-        standard_error = raw * math.sqrt(variance / independent) / mean
+        if mean > max_gap_m:
+            return CountEstimate(None, raw, False, f"gap {mean:.1f} m too close to radar range")
+        block_means = [b[0] / b[1] for b in self._blocks.values()]
+        if len(block_means) < 4:
+            return CountEstimate(None, raw, False, f"only {len(block_means)} blocks of samples")
+        block_mean = sum(block_means) / len(block_means)
+        variance = sum((m - block_mean) ** 2 for m in block_means) / (len(block_means) - 1)
+        standard_error = raw * math.sqrt(variance / len(block_means)) / mean
         halves = [self.curve_length_m / (self._sums[h] / self._counts[h]) for h in (0, 1)]
         n = round(raw)
         if n < 2:
