@@ -1,0 +1,419 @@
+"""Fly a whole simulated fleet over MAVLink on this machine: ``ata-sitl`` plus one agent per aircraft.
+
+The laptop demo of ``ata-companion --sitl``. Each aircraft's companion is its own
+``ata-companion run`` process talking MAVLink over UDP to the simulator, exactly as on a real
+airframe; the demo only starts the processes, sends the one trigger (``ata-companion
+trigger``), watches from the ground-station socket, and writes the same report as
+``simulate`` (``summary.json`` with ``mode: "sitl"``, ``events.jsonl``, tracks, plots).
+
+Processes and ports for N aircraft and a base port P (chosen free unless ``--base-port``):
+
+    ata-sitl                  ground-station socket 127.0.0.1:P
+    ata-companion run  x N    aircraft i (system id i+1) on udpin 127.0.0.1:P+1+i,
+                              its radar on udpin 127.0.0.1:P+1+N+i
+    ata-companion trigger     once, udpout 127.0.0.1:P
+    this process              udpout 127.0.0.1:P (tracks at 1 Hz of simulated time)
+
+Exit status: 0 allocated, 1 not allocated (or a child failed), 2 a usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import math
+import os
+import signal
+import socket
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ata_companion import lockstep, report
+from ata_companion.core import plan
+from ata_companion.errors import AtaError, ConfigError
+from ata_companion.link.translate import LocalFrame
+from ata_companion.mission import Mission, load_mission
+from ata_companion.sitl_demo_events import EventFile, FleetRecord, agent_log_phase_walls
+from ata_companion.sitl_demo_gcs import GcsTracker
+from ata_companion.sitl_demo_procs import Child, ProcessGroup
+from ata_companion.sitl_demo_progress import ProgressLine, Schedule
+
+__all__ = ["DemoOptions", "add_arguments", "run"]
+
+MAX_PORT = 65535
+PORT_SEARCH_START = 15400
+POLL_WALL_S = 0.05
+AGENT_SPEEDUP_BUDGET = 40.0
+"""Aircraft x speed-up one core carries with the agents keeping up with the simulator.
+
+Measured (``benchmarks/bench_sitl_demo.py``): below it the agents' lag behind the simulator
+stays a small fraction of a second of simulated time; above it they fall behind and their
+setpoints arrive late (see ``docs/sitl-demo.md``).
+"""
+MAX_AUTO_SPEEDUP = 50.0
+
+
+class RunError(AtaError):
+    """The run could not go on (a child died, a step timed out); not the user's mistake."""
+
+
+@dataclass(frozen=True, slots=True)
+class DemoOptions:
+    """One demo run, validated."""
+
+    mission: Mission
+    vehicles: int
+    seed: int
+    speedup: float  # math.inf = as fast as the simulator can
+    report_dir: Path
+    autopilot: str
+    base_port: int
+    tick_hz: float
+    setpoint_rate_hz: float
+    start_in_s: float
+    noise: bool
+    timeout_wall_s: float | None
+
+    @property
+    def gcs_port(self) -> int:
+        return self.base_port
+
+    def companion_port(self, i: int) -> int:
+        return self.base_port + 1 + i
+
+    def radar_port(self, i: int) -> int:
+        return self.base_port + 1 + self.vehicles + i
+
+    @property
+    def ports_used(self) -> int:
+        return 1 + 2 * self.vehicles
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", default=None, help="mission file (default: the built-in Monterey Bay mission)")
+    parser.add_argument("--vehicles", metavar="N", type=int, default=32, help="fleet size (default 32)")
+    parser.add_argument("--seed", metavar="S", type=int, default=1, help="seeds the simulator's scatter and noise (default 1)")
+    parser.add_argument("--speedup", metavar="X", default="auto",
+                        help="simulated s per wall s, 'max', or 'auto' (default: what this machine's cores carry for N agents)")
+    parser.add_argument("--report", metavar="DIR", default=None, help="report directory (default reports/sitl-<mission>-n<N>-s<seed>)")
+    parser.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot", help="simulated firmware (default ardupilot)")
+    parser.add_argument("--base-port", metavar="P", type=int, default=None,
+                        help="ground-station socket P, aircraft P+1.., radars P+1+N.. (default: a free range)")
+    parser.add_argument("--tick-hz", metavar="HZ", type=float, default=20.0, help="simulator steps per simulated second (default 20)")
+    parser.add_argument("--setpoint-rate", metavar="HZ", type=float, default=10.0, help="agents' setpoint rate, autopilot time (default 10)")
+    parser.add_argument("--start-in", metavar="S", type=float, default=10.0, help="t0 = GPS time at the trigger + S simulated seconds (default 10)")
+    parser.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
+                        help="simulate sensor noise (default: the mission's simulation.noise)")
+    parser.add_argument("--timeout", metavar="S", type=float, default=None, help="give up after S wall seconds (default: none)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``ata-companion --sitl``: 0 allocated, 1 not; usage errors raise ``ConfigError``."""
+    options = options_from_args(args)
+    started_wall_s = time.monotonic()
+    try:
+        return asyncio.run(_Demo(options, started_wall_s).fly())
+    except RunError as exc:
+        print(f"ata-companion: {exc}", file=sys.stderr)
+        return 1
+
+
+def options_from_args(args: argparse.Namespace) -> DemoOptions:
+    if args.vehicles < 1:
+        raise ConfigError("--vehicles", "must be at least 1", args.vehicles)
+    if args.vehicles > 254:
+        raise ConfigError("--vehicles", "MAVLink system ids stop at 254", args.vehicles)
+    if not args.tick_hz > 0:
+        raise ConfigError("--tick-hz", "must be > 0", args.tick_hz)
+    if not args.setpoint_rate >= 4.0:
+        raise ConfigError("--setpoint-rate", "must be at least 4 Hz", args.setpoint_rate)
+    if args.setpoint_rate > args.tick_hz:
+        raise ConfigError("--setpoint-rate", f"cannot exceed --tick-hz {args.tick_hz:g} (ticks ride on telemetry)", args.setpoint_rate)
+    if not args.start_in >= 0.0:
+        raise ConfigError("--start-in", "must be >= 0", args.start_in)
+    if args.timeout is not None and not args.timeout > 0.0:
+        raise ConfigError("--timeout", "must be > 0", args.timeout)
+    mission = load_mission(args.config)
+    noise = bool(mission.simulation.get("noise", False)) if args.noise is None else bool(args.noise)
+    speedup = _speedup(args.speedup, args.vehicles)
+    name = f"sitl-{mission.spec.name}-n{args.vehicles}-s{args.seed}"
+    report_dir = Path(args.report) if args.report else Path("reports") / name
+    if report_dir.exists() and not report_dir.is_dir():
+        raise ConfigError("--report", "exists and is not a directory", str(report_dir))
+    ports = 1 + 2 * args.vehicles
+    if args.base_port is None:
+        base_port = _free_port_range(ports)
+    else:
+        if not 1024 <= args.base_port <= MAX_PORT - ports + 1:
+            raise ConfigError("--base-port", f"needs {ports} ports from 1024 up to {MAX_PORT}", args.base_port)
+        busy = _busy_port(args.base_port, ports)
+        if busy is not None:
+            raise ConfigError("--base-port", f"port {busy} is in use (the run needs {args.base_port}..{args.base_port + ports - 1})",
+                              args.base_port)
+        base_port = args.base_port
+    return DemoOptions(
+        mission=mission, vehicles=args.vehicles, seed=args.seed, speedup=speedup, report_dir=report_dir,
+        autopilot=args.autopilot, base_port=base_port, tick_hz=args.tick_hz, setpoint_rate_hz=args.setpoint_rate,
+        start_in_s=args.start_in, noise=noise, timeout_wall_s=args.timeout,
+    )
+
+
+def auto_speedup(vehicles: int, cores: int | None = None) -> float:
+    """The speed-up the agents can follow: ``AGENT_SPEEDUP_BUDGET`` per core, shared by N."""
+    if cores is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1.0, min(MAX_AUTO_SPEEDUP, AGENT_SPEEDUP_BUDGET * cores / vehicles))
+
+
+def _speedup(text: str, vehicles: int) -> float:
+    if text == "auto":
+        return auto_speedup(vehicles)
+    if text in ("max", "inf"):
+        return math.inf
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError("--speedup", "must be a number, 'max' or 'auto'", text) from None
+    if not value > 0.0 or math.isnan(value):
+        raise ConfigError("--speedup", "must be > 0", text)
+    return value
+
+
+def _busy_port(base: int, count: int) -> int | None:
+    """The first port of base..base+count-1 that cannot be bound on 127.0.0.1 (UDP), if any."""
+    for port in range(base, base + count):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                return port
+    return None
+
+
+def _free_port_range(count: int) -> int:
+    step = max(100, (count + 99) // 100 * 100)
+    for base in range(PORT_SEARCH_START, MAX_PORT - count, step):
+        if _busy_port(base, count) is None:
+            return base
+    raise ConfigError("--base-port", f"no {count} free UDP ports found; pass one explicitly")
+
+
+class _Demo:
+    """One run: the children, the watchers, and the report at the end."""
+
+    def __init__(self, options: DemoOptions, started_wall_s: float) -> None:
+        self.o = options
+        self.started_wall_s = started_wall_s
+        self.spec = options.mission.spec
+        self.log_dir = options.report_dir / "logs"
+        self.fleet = FleetRecord(options.vehicles)
+        self.files = [EventFile(self.log_dir / f"agent-{i + 1:03d}.events.jsonl", i + 1) for i in range(options.vehicles)]
+        origin = options.mission.origin
+        self.tracker = GcsTracker(LocalFrame(origin.lat_deg, origin.lon_deg, origin.alt_m), options.vehicles)
+        self.schedule = Schedule(self.spec)
+        self.progress = ProgressLine()
+        self.group = ProcessGroup(self.log_dir)
+        self.sitl: Child | None = None
+        self.agents: list[Child] = []
+        self.wall: dict[str, float] = {}
+
+    # -- the run ---------------------------------------------------------------------------
+
+    async def fly(self) -> int:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        for stale in self.log_dir.glob("*"):
+            stale.unlink()
+        loop = asyncio.get_running_loop()
+        task = asyncio.current_task()
+        assert task is not None
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(signal.SIGTERM, task.cancel)
+        tracker_task: asyncio.Task[None] | None = None
+        outcome: str | None = None
+        try:
+            self._start_agents()
+            await self._until(lambda: self.fleet.count("started") == self.o.vehicles, 30.0 + 2.0 * self.o.vehicles,
+                              "every agent listening")
+            self.wall["agents_ready"] = self._elapsed()
+            self._start_sitl()
+            await self.tracker.open(self.o.gcs_port)
+            tracker_task = asyncio.create_task(self.tracker.run())
+            await self._until(lambda: self.fleet.count("waiting_trigger") == self.o.vehicles, 60.0 + self.o.vehicles,
+                              "every agent hearing its autopilot's GPS time")
+            self.wall["autopilots_ready"] = self._elapsed()
+            trigger = self._start_trigger()
+            await self._until(lambda: self.fleet.count("t0_gps_s") == self.o.vehicles, 30.0,
+                              "every agent accepting the trigger", also=[trigger])
+            self.tracker.t0_gps_s = self.fleet.t0_gps_s()
+            self.wall["triggered"] = self._elapsed()
+            outcome = await self._watch_flight()
+            self.wall["flown"] = self._elapsed()
+        finally:
+            self.progress.done()
+            self.tracker.close()  # its reader ends on the closed link
+            if tracker_task is not None:
+                tracker_task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await asyncio.wait_for(tracker_task, 5.0)
+            self.group.close()
+            self._read_events()
+        return self._finish(outcome)
+
+    def _start_agents(self) -> None:
+        mission_path = self.o.mission.path
+        for i in range(self.o.vehicles):
+            argv = [
+                sys.executable, "-m", "ata_companion.cli", "run",
+                "--connect", f"udpin:127.0.0.1:{self.o.companion_port(i)}",
+                "--radar", f"udpin:127.0.0.1:{self.o.radar_port(i)}",
+                "--config", mission_path,
+                "--events", str(self.files[i].path),
+                "--setpoint-rate", f"{self.o.setpoint_rate_hz:g}",
+                "--exit-when-done",
+            ]
+            self.agents.append(self.group.start(f"agent-{i + 1:03d}", argv))
+
+    def _start_sitl(self) -> None:
+        o = self.o
+        argv = [
+            sys.executable, "-m", "sitl",
+            "--config", o.mission.path,
+            "--vehicles", str(o.vehicles),
+            "--seed", str(o.seed),
+            "--speedup", "max" if math.isinf(o.speedup) else f"{o.speedup:g}",
+            "--autopilot", o.autopilot,
+            "--frame", o.mission.frame,
+            "--start", "air",
+            "--base-port", str(o.companion_port(0)),
+            "--radar-base-port", str(o.radar_port(0)),
+            "--gcs-port", str(o.gcs_port),
+            "--tick-hz", f"{o.tick_hz:g}",
+            "--noise" if o.noise else "--no-noise",
+        ]
+        self.sitl = self.group.start("sitl", argv)
+
+    def _start_trigger(self) -> Child:
+        argv = [
+            sys.executable, "-m", "ata_companion.cli", "trigger",
+            "--connect", f"udpout:127.0.0.1:{self.o.gcs_port}",
+            "--config", self.o.mission.path,
+            "--start-in", f"{self.o.start_in_s:g}",
+        ]
+        return self.group.start("trigger", argv)
+
+    async def _watch_flight(self) -> str:
+        """Until every aircraft is on station or failed, every agent has exited, or time is up."""
+        t0 = self.tracker.t0_gps_s
+        assert t0 is not None
+        limit_s = self.schedule.time_limit_s()
+        while True:
+            self._read_events()
+            self._check_sitl()
+            now_gps = self.tracker.gps_now_s
+            t_s = None if now_gps is None else now_gps - t0
+            self.progress.show(self._status(t_s))
+            if self.fleet.all_done():
+                return "done"
+            if all(a.exit_code() is not None for a in self.agents):
+                return "agents exited"
+            if t_s is not None and t_s > limit_s:
+                return "time limit"
+            if self.o.timeout_wall_s is not None and self._elapsed() > self.o.timeout_wall_s:
+                return "wall-clock timeout"
+            await asyncio.sleep(POLL_WALL_S)
+
+    def _status(self, t_s: float | None) -> str:
+        return ProgressLine.format(t_s=t_s, speedup=self.tracker.speedup(), iteration=self.fleet.iteration(),
+                                   phases=self.fleet.phases(), schedule=self.schedule)
+
+    async def _until(self, condition: Any, timeout_wall_s: float, what: str, also: list[Child] | None = None) -> None:
+        deadline = time.monotonic() + timeout_wall_s
+        while True:
+            self._read_events()
+            if condition():
+                return
+            self._check_sitl()
+            for child in [*self.agents, *(also or [])]:
+                code = child.exit_code()
+                if code is not None and (child not in (also or []) or code != 0):
+                    raise RunError(f"{child.name} exited ({code}) before {what}: {_last_line(child.log_path)}")
+            if time.monotonic() > deadline:
+                raise RunError(f"timed out after {timeout_wall_s:.0f} s waiting for {what}; logs in {self.log_dir}")
+            await asyncio.sleep(POLL_WALL_S)
+
+    def _check_sitl(self) -> None:
+        if self.sitl is not None and self.sitl.exit_code() is not None:
+            raise RunError(f"the simulator exited ({self.sitl.exit_code()}): {_last_line(self.sitl.log_path)}")
+
+    def _read_events(self) -> None:
+        for file in self.files:
+            for record in file.read_new():
+                self.fleet.add(file.system_id, record)
+
+    def _elapsed(self) -> float:
+        return time.monotonic() - self.started_wall_s
+
+    # -- the end ---------------------------------------------------------------------------
+
+    def _finish(self, ended: str | None) -> int:
+        o = self.o
+        wall_s = self._elapsed()
+        t0 = self.tracker.t0_gps_s
+        t_end_s = 0.0 if t0 is None or self.tracker.gps_now_s is None else self.tracker.gps_now_s - t0
+        assigned, failed, decisions = self.fleet.outcomes()
+        on_station_gps = self.fleet.t_on_station_gps_s()
+        noise = lockstep.Noise.of_mission(o.mission) if o.noise else lockstep.Noise()
+        summary = lockstep.summarise(
+            o.mission, vehicles=o.vehicles, seed=o.seed, noise=noise, assigned=assigned, failed=failed,
+            decisions=decisions, t_on_station_s=None if on_station_gps is None or t0 is None else on_station_gps - t0,
+            t_end_s=t_end_s, bound_s=plan.paper_bound_s(self.spec), wall_s=wall_s, mode="sitl",
+        )
+        t_s, xy_m = self.tracker.tracks()
+        out = report.write_report(o.report_dir, o.mission, summary, self.fleet.events(), t_s, xy_m, None, None)
+        logged = {c: agent_log_phase_walls(a.log_path) for c, a in enumerate(self.agents, start=1)}
+        lags = self.fleet.lags(self.tracker.sim_at_wall, logged)
+        run_info = {
+            "ended": ended,
+            "speedup_requested": None if math.isinf(o.speedup) else o.speedup,
+            "speedup_achieved": round(t_end_s / (self.wall["flown"] - self.wall["triggered"]), 2)
+            if "flown" in self.wall and self.wall["flown"] > self.wall["triggered"] else None,
+            "wall_s": {k: round(v, 2) for k, v in self.wall.items()} | {"total": round(wall_s, 2)},
+            "agent_lag_s": _lag_stats(lags),
+            "ports": {"gcs": o.gcs_port, "autopilot": [o.companion_port(0), o.companion_port(o.vehicles - 1)],
+                      "radar": [o.radar_port(0), o.radar_port(o.vehicles - 1)]},
+            "autopilot": o.autopilot, "tick_hz": o.tick_hz, "setpoint_rate_hz": o.setpoint_rate_hz,
+            "exit_codes": {c.name: c.exit_code() for c in self.group.children},
+        }
+        (out / "sitl.json").write_text(json.dumps(run_info, indent=2) + "\n", encoding="utf-8")
+        print(json.dumps({k: summary[k] for k in ("outcome", "reason", "allocation", "expected", "iterations",
+                                                  "t_allocated_s", "t_on_station_s", "bound_s", "wall_s")}))
+        allocation = "/".join(str(v) for v in summary["allocation"].values())
+        achieved = run_info["speedup_achieved"]
+        print(f"{summary['outcome']}: {allocation} after {summary['iterations']} iteration(s), "
+              f"{t_end_s:.0f} s simulated in {wall_s:.0f} s wall"
+              + (f" (x{achieved:g} in flight)" if achieved else "")
+              + (f", agents' lag max {run_info['agent_lag_s']['max']:.2f} s" if lags else ""), file=sys.stderr)
+        print(f"report: {out.resolve()}", file=sys.stderr)
+        return 0 if summary["outcome"] == "allocated" else 1
+
+
+def _lag_stats(lags: list[float]) -> dict[str, float] | None:
+    if not lags:
+        return None
+    ordered = sorted(lags)
+    return {"median": round(statistics.median(ordered), 3), "p95": round(ordered[int(0.95 * (len(ordered) - 1))], 3),
+            "max": round(ordered[-1], 3), "samples": len(ordered)}
+
+
+def _last_line(path: Path) -> str:
+    try:
+        lines = [line for line in path.read_text(encoding="utf-8", errors="replace").splitlines() if line.strip()]
+    except OSError:
+        return "(no log)"
+    return lines[-1][-300:] if lines else "(empty log)"

@@ -1,0 +1,115 @@
+"""Live progress of a ``--sitl`` run: one refreshing line, with an ETA from the common plan.
+
+Every window of every iteration is a function of the mission and t0 alone (``core.plan``), so
+the demo knows in advance when the current curve's check ends and, if it holds, roughly when
+the fleet is on station; dividing by the speed-up achieved gives the wall-clock ETA.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from typing import IO
+
+from ata_companion.core import plan
+from ata_companion.core.config import MissionSpec
+
+__all__ = ["ProgressLine", "Schedule"]
+
+PHASE_ORDER = ("waiting", "transit", "spacing", "polish", "check_grown", "check_hold", "to_subtask", "on_station", "failed")
+_SHORT = {"check_grown": "check", "check_hold": "hold", "to_subtask": "to_task", "on_station": "station"}
+
+
+class Schedule:
+    """The fleet's plan, iteration by iteration, in seconds from t0 (curves built on demand)."""
+
+    def __init__(self, spec: MissionSpec) -> None:
+        self.spec = spec
+        self._plans: list[plan.CurvePlan | None] = []
+
+    def iteration(self, k: int) -> plan.CurvePlan | None:
+        while len(self._plans) <= k:
+            if self._plans and self._plans[-1] is None:
+                return None
+            if not self._plans:
+                length_m, start_s = plan.first_length_m(self.spec), 0.0
+            else:
+                previous = self._plans[-1]
+                assert previous is not None
+                length_m, start_s = plan.next_length_m(self.spec, previous.length_m), previous.t_end_s
+            self._plans.append(plan.plan_iteration(self.spec, len(self._plans), length_m, start_s))
+        return self._plans[k]
+
+    def check_end_s(self, k: int) -> float | None:
+        p = self.iteration(k)
+        return None if p is None else p.t_end_s
+
+    def on_station_by_s(self, k: int) -> float | None:
+        """If iteration k's check holds: its end plus a transit window to the subtask slots."""
+        end = self.check_end_s(k)
+        return None if end is None else end + plan.transit_window_s(self.spec)
+
+    def time_limit_s(self) -> float:
+        """Every allowed iteration, the flight to station and a margin; never past the bound (6)."""
+        total = 0.0
+        for k in range(self.spec.ata.max_iterations):
+            p = self.iteration(k)
+            if p is None:
+                break
+            total = p.t_end_s
+        bound = plan.paper_bound_s(self.spec)
+        return min(bound, total + 2.0 * plan.transit_window_s(self.spec) + 600.0)
+
+
+def _clock(seconds: float) -> str:
+    seconds = max(0, int(round(seconds)))
+    return f"{seconds // 60}:{seconds % 60:02d}"
+
+
+class ProgressLine:
+    """A refreshing status line on a TTY; elsewhere one line every ``every_wall_s``."""
+
+    def __init__(self, stream: IO[str] | None = None, every_wall_s: float = 10.0) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.every_wall_s = every_wall_s
+        self._last_wall_s = -math.inf
+        self._width = 0
+
+    def show(self, text: str, *, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.tty:
+            if not force and now - self._last_wall_s < 0.2:
+                return
+            pad = max(self._width - len(text), 0)
+            self.stream.write("\r" + text + " " * pad)
+            self._width = len(text)
+        else:
+            if not force and now - self._last_wall_s < self.every_wall_s:
+                return
+            self.stream.write(text + "\n")
+        self._last_wall_s = now
+        self.stream.flush()
+
+    def done(self) -> None:
+        if self.tty and self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._width = 0
+
+    @staticmethod
+    def format(*, t_s: float | None, speedup: float | None, iteration: int, phases: dict[str, int],
+               schedule: Schedule) -> str:
+        if t_s is None:
+            return "waiting for t0"
+        counts = " ".join(f"{_SHORT.get(p, p)}:{phases[p]}" for p in PHASE_ORDER if phases.get(p))
+        parts = [f"t={t_s:7.0f} s", f"x{speedup:.1f}" if speedup else "x?", f"iteration {iteration}", counts]
+        finished = phases.get("on_station", 0) + phases.get("failed", 0) == sum(phases.values())
+        target = None if finished else schedule.on_station_by_s(iteration)
+        if target is not None:
+            eta = f"on station by ~t={target:.0f} s if this check holds"
+            if speedup:
+                eta += f" (ETA {_clock(max(target - t_s, 0.0) / speedup)})"
+            parts.append(eta)
+        return " | ".join(parts)
