@@ -124,3 +124,66 @@ def test_boundary_margin_covers_the_gps_error() -> None:
     spec = load_mission(MONTEREY).spec
     machine = AtaMachine(spec, 0.0)
     assert machine.boundary_margin_m() >= 2.0 * spec.sensors.gps_sigma_m
+
+
+def _checking_machine() -> tuple[AtaMachine, object]:
+    from ata_companion.core import plan
+    from ata_companion.core.machine import CHECK_GROWN
+
+    spec = load_mission(MONTEREY).spec
+    machine = AtaMachine(spec, 0.0)
+    machine.plan = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    machine.phase = CHECK_GROWN
+    return machine, machine.plan
+
+
+def _feed(machine: AtaMachine, own_xy: tuple[float, float], track: list[tuple[float, float]], t0_s: float) -> None:
+    for k, (x, y) in enumerate(track):
+        t = t0_s + 0.1 * k
+        machine.observe(OwnState(t, own_xy[0], own_xy[1], 0.0, 18.0))
+        machine.observe(Contacts(t, ((_contact(x - own_xy[0], y - own_xy[1])),)))
+
+
+def _contact(dx: float, dy: float):
+    from ata_companion.core.types import Contact
+
+    return Contact(dx, dy)
+
+
+def test_step_4_counts_traffic_moving_along_q_k() -> None:
+    machine, p = _checking_machine()
+    s0 = 100.0
+    own = p.grown.point_at(p.grown.project(*_xy(p.curve.point_at(s0))).s_m)
+    track = [_xy(p.curve.point_at(s0 + 1.8 * k)) for k in range(4)]  # 18 m/s along Q_k
+    _feed(machine, (own.x_m, own.y_m), track, p.t_count_s + 1.0)
+    assert machine._check_counter == 1
+
+
+def test_step_4_ignores_q_prime_traffic_and_single_false_tracks() -> None:
+    machine, p = _checking_machine()
+    s0 = 100.0
+    own = p.grown.point_at(p.grown.project(*_xy(p.curve.point_at(s0))).s_m)
+    # Another decided aircraft on Q'_k, flying Q'_k's way (against Q_k): never counted.
+    start = p.grown.project(own.x_m, own.y_m).s_m + 60.0
+    other = [_xy(p.grown.point_at(start + 1.8 * k)) for k in range(6)]
+    _feed(machine, (own.x_m, own.y_m), other, p.t_count_s + 1.0)
+    # A contact on Q_k moving against Q_k's direction: not an aircraft still on Q_k.
+    backwards = [_xy(p.curve.point_at(s0 - 1.8 * k)) for k in range(6)]
+    _feed(machine, (own.x_m, own.y_m), backwards, p.t_count_s + 10.0)
+    # A false track that shows up once per scan at random places on Q_k.
+    scattered = [_xy(p.curve.point_at(s0 + 200.0 * k)) for k in range(6)]
+    _feed(machine, (own.x_m, own.y_m), scattered, p.t_count_s + 20.0)
+    assert machine._check_counter == 0
+
+
+def test_step_4_counts_nothing_before_the_common_start() -> None:
+    machine, p = _checking_machine()
+    s0 = 100.0
+    own = p.grown.point_at(p.grown.project(*_xy(p.curve.point_at(s0))).s_m)
+    track = [_xy(p.curve.point_at(s0 + 1.8 * k)) for k in range(6)]
+    _feed(machine, (own.x_m, own.y_m), track, p.t_count_s - 5.0)
+    assert machine._check_counter == 0
+
+
+def _xy(pose) -> tuple[float, float]:
+    return pose.x_m, pose.y_m
