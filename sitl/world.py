@@ -63,6 +63,7 @@ __all__ = [
 ]
 
 _TINY_YAW_RATE_RAD_S = 1e-9
+DENSE_PAIRS_MAX_AIRCRAFT = 128
 FALSE_TRACK_ID_BASE = 60000
 """Radar track ids at or above this value are false tracks (clutter); true tracks are below."""
 
@@ -377,7 +378,9 @@ def neighbour_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """All ordered pairs (i, j), i != j, both alive, with |p_j - p_i| <= range_m.
 
-    Returned sorted by observer i, then by target j. Uses a uniform grid with cell = range_m.
+    Returned sorted by observer i, then by target j. Small fleets compare every pair (a few
+    numpy calls beat the grid's few dozen); larger ones use a uniform grid with cell = range_m.
+    Both give the same pairs in the same order.
     """
     live_idx = np.flatnonzero(alive)
     if live_idx.shape[0] < 2:
@@ -385,6 +388,12 @@ def neighbour_pairs(
         return empty, empty
     x = x_m[live_idx]
     y = y_m[live_idx]
+    if x.shape[0] <= DENSE_PAIRS_MAX_AIRCRAFT:
+        d2 = (x[None, :] - x[:, None]) ** 2 + (y[None, :] - y[:, None]) ** 2
+        close = d2 <= range_m * range_m
+        np.fill_diagonal(close, False)
+        obs, tgt = np.nonzero(close)
+        return live_idx[obs], live_idx[tgt]
     cx = np.floor(x / range_m).astype(np.int64)
     cy = np.floor(y / range_m).astype(np.int64)
     cx -= cx.min() - 1

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sitl import world
 from sitl.world import (
     FALSE_TRACK_ID_BASE,
     AirframeParams,
@@ -124,7 +125,7 @@ def _brute_pairs(x: np.ndarray, y: np.ndarray, alive: np.ndarray, r: float) -> s
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
-    n=st.integers(0, 60),
+    n=st.integers(0, 300),  # both sides of DENSE_PAIRS_MAX_AIRCRAFT
     extent=st.floats(10.0, 2000.0),
     r=st.floats(1.0, 500.0),
 )
@@ -136,6 +137,20 @@ def test_grid_equals_brute_force(seed: int, n: int, extent: float, r: float) -> 
     obs, tgt = neighbour_pairs(x, y, alive, r)
     assert set(zip(obs.tolist(), tgt.tolist())) == _brute_pairs(x, y, alive, r)
     assert len(obs) == len(set(zip(obs.tolist(), tgt.tolist())))
+
+
+def test_dense_and_grid_pairs_are_identical_in_order(monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(5)
+    for n in (2, 7, 32, 128):
+        x = rng.uniform(-600.0, 600.0, n)
+        y = rng.uniform(-600.0, 600.0, n)
+        alive = rng.random(n) > 0.2
+        dense = neighbour_pairs(x, y, alive, 150.0)
+        monkeypatch.setattr(world, "DENSE_PAIRS_MAX_AIRCRAFT", 0)
+        grid = neighbour_pairs(x, y, alive, 150.0)
+        monkeypatch.undo()
+        for a, b in zip(dense, grid):
+            assert a.dtype == b.dtype and a.tolist() == b.tolist()
 
 
 def test_radar_exact_contacts_without_noise() -> None:
