@@ -5,13 +5,19 @@ The simulator sends thousands of messages per wall second; pymavlink's generic p
 produces the same bytes for unsigned MAVLink 2 (trailing-zero truncation included; a test
 compares it with pymavlink) and, unlike ``msg.pack(mav)``, advances the sequence number
 the way ``MAVLink.send`` does.
+
+For messages every aircraft sends every cycle, ``payload_dtype`` describes a payload as a
+numpy record, so a whole fleet's payloads come from one array (``payloads``) instead of one
+``struct.pack`` per aircraft; ``Packer.frame`` then only adds header and CRC.
 """
 
 from __future__ import annotations
 
+import re
 import struct
 from typing import Callable, NamedTuple
 
+import numpy as np
 from pymavlink.generator import mavcrc
 
 try:
@@ -29,6 +35,8 @@ except ImportError:  # pragma: no cover - pymavlink's pure-Python CRC
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 MAVLINK2_MAGIC = 0xFD
+_CRC_EXTRA_BYTES = tuple(bytes((value,)) for value in range(256))
+_NUMPY_CODES = {"B": "u1", "b": "i1", "H": "u2", "h": "i2", "I": "u4", "i": "i4", "Q": "u8", "q": "i8", "f": "f4", "d": "f8"}
 
 _specs: dict[type, tuple[tuple[tuple[str, int], ...], struct.Struct, int, int]] = {}
 
@@ -67,6 +75,34 @@ def raw_factory(cls: type) -> "Callable[..., RawMessage]":
     return make
 
 
+def payload_dtype(cls: type) -> np.dtype:
+    """A packed little-endian record laid out exactly as the message's payload, in wire order.
+
+    Only numeric fields (arrays included); char fields have no use in bulk telemetry.
+    """
+    codes = re.findall(r"(\d*)([a-zA-Z])", cls.unpacker.format)
+    fields = []
+    names = iter(zip(cls.ordered_fieldnames, cls.array_lengths))
+    for count, code in codes:
+        name, length = next(names)
+        if code not in _NUMPY_CODES:
+            raise ValueError(f"{cls.__name__}.{name}: field type {code!r} has no numpy record equivalent")
+        if (length or 1) != (int(count) if count else 1):
+            raise ValueError(f"{cls.__name__}.{name}: format {count}{code} disagrees with array length {length}")
+        fields.append((name, "<" + _NUMPY_CODES[code], (length,)) if length else (name, "<" + _NUMPY_CODES[code]))
+    dtype = np.dtype(fields)
+    if dtype.itemsize != cls.unpacker.size:
+        raise ValueError(f"{cls.__name__}: record is {dtype.itemsize} bytes, payload {cls.unpacker.size}")
+    return dtype
+
+
+def payloads(records: np.ndarray) -> list[bytes]:
+    """One payload per record: a single copy out of numpy, then cheap slices."""
+    data = records.tobytes()
+    size = records.dtype.itemsize
+    return [data[start : start + size] for start in range(0, len(data), size)]
+
+
 class Packer:
     """Frames messages from one (system, component) on one link; owns its sequence number."""
 
@@ -79,25 +115,26 @@ class Packer:
 
     def pack(self, msg) -> bytes:
         if type(msg) is RawMessage:
-            msg_id, crc_extra, payload = msg
-        else:
-            fields, payload_struct, crc_extra, msg_id = _spec(type(msg))
-            values = []
-            for name, length in fields:
-                value = getattr(msg, name)
-                if length:
-                    values.extend(value)
-                else:
-                    values.append(value)
-            payload = payload_struct.pack(*values)
+            return self.frame(*msg)
+        fields, payload_struct, crc_extra, msg_id = _spec(type(msg))
+        values = []
+        for name, length in fields:
+            value = getattr(msg, name)
+            if length:
+                values.extend(value)
+            else:
+                values.append(value)
+        return self.frame(msg_id, crc_extra, payload_struct.pack(*values))
+
+    def frame(self, msg_id: int, crc_extra: int, payload: bytes) -> bytes:
+        """Header, payload truncated of trailing zeros, CRC: one MAVLink 2 frame."""
         payload = payload.rstrip(b"\x00") or b"\x00"
-        header = _HEADER.pack(
-            MAVLINK2_MAGIC, len(payload), 0, 0, self.seq, self.system_id, self.component_id,
-            msg_id & 0xFFFF, msg_id >> 16,
-        )
-        self.seq = (self.seq + 1) & 0xFF
-        body = header + payload
-        return body + _CRC.pack(_crc(body[1:] + bytes((crc_extra,))))
+        seq = self.seq
+        self.seq = (seq + 1) & 0xFF
+        body = _HEADER.pack(
+            MAVLINK2_MAGIC, len(payload), 0, 0, seq, self.system_id, self.component_id, msg_id & 0xFFFF, msg_id >> 16
+        ) + payload
+        return body + _CRC.pack(_crc(body[1:] + _CRC_EXTRA_BYTES[crc_extra]))
 
     def pack_all(self, messages) -> bytes:
         return b"".join([self.pack(m) for m in messages])

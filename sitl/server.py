@@ -35,6 +35,7 @@ from sitl.codec import Packer, raw_factory
 from sitl.config import SitlMission
 from sitl.geodesy import LocalFrame
 from sitl.profiles import make_profile
+from sitl.telemetry import FleetSnapshot
 from sitl.vehicle import (
     LINK_COMPANION,
     LINK_GCS,
@@ -51,7 +52,6 @@ log = logging.getLogger("sitl")
 RADAR_COMPONENT_ID = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
 _OBSTACLE_DISTANCE_3D = raw_factory(mavlink.MAVLink_obstacle_distance_3d_message)  # wire order!
 NO_TRACK_ID = 65535
-GRAVITY_M_S2 = 9.80665
 COPTER_MAX_LATERAL_FRACTION = 1.0
 
 
@@ -98,43 +98,6 @@ class SitlOptions:
     gps_epoch_us: int | None = None
     estimator_delay_s: float = 4.0
     gps_time_delay_s: float = 2.5
-
-
-class _Snapshot:
-    """Fleet telemetry for one tick, computed on first use (most ticks send no position)."""
-
-    def __init__(self, server: "SitlServer") -> None:
-        self._server = server
-        self._ready = False
-
-    def __getattr__(self, name: str):
-        if name.startswith("_"):
-            raise AttributeError(name)
-        self._compute()
-        return object.__getattribute__(self, name)
-
-    def _compute(self) -> None:
-        if self._ready:
-            return
-        s = self._server
-        f = s.fleet
-        x, y, valid = s.gps.measure(f.x_m, f.y_m)
-        alt = s.altitudes_m()
-        lat, lon, _ = s.frame.to_geodetic(x, y, alt)
-        ve, vn = f.ground_velocity_m_s(s.wind_now_m_s)
-        yaw_rate_ned = -f.yaw_rate_rad_s
-        self.lat_e7 = np.rint(lat * 1e7).astype(np.int64).tolist()
-        self.lon_e7 = np.rint(lon * 1e7).astype(np.int64).tolist()
-        self.north_m = (y - s.home_y_m).tolist()
-        self.east_m = (x - s.home_x_m).tolist()
-        self.vn_m_s = vn.tolist()
-        self.ve_m_s = ve.tolist()
-        self.yaw_ned_rad = np.mod(math.pi / 2.0 - f.heading_rad, 2.0 * math.pi).tolist()
-        self.yaw_rate_ned_rad_s = yaw_rate_ned.tolist()
-        self.roll_rad = np.arctan(f.speed_m_s * yaw_rate_ned / GRAVITY_M_S2).tolist()
-        self.airspeed_m_s = f.speed_m_s.tolist()
-        self.gps_valid = valid.tolist()
-        self._ready = True
 
 
 class _Endpoint(asyncio.DatagramProtocol):
@@ -503,7 +466,9 @@ class SitlServer:
         if self.fixed_wing:
             self.wind_now_m_s = self.wind.sample(dt)
         f.step(dt, self.wind_now_m_s)
-        snapshot = _Snapshot(self)
+        snapshot = FleetSnapshot(
+            now, f, self.gps, self.frame, self.wind_now_m_s, self.home_x_m, self.home_y_m, self.vehicles
+        )
         gcs = bool(self.gcs_peers)
         for i, vehicle in enumerate(self.vehicles):
             if vehicle.failed:

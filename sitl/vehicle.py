@@ -37,12 +37,8 @@ from typing import NamedTuple, Protocol, Sequence
 
 from pymavlink.dialects.v20 import all as mavlink
 
-from sitl.codec import raw_factory
+from sitl.codec import RawMessage
 from sitl.profiles import Profile
-
-_GLOBAL_POSITION_INT = raw_factory(mavlink.MAVLink_global_position_int_message)
-_LOCAL_POSITION_NED = raw_factory(mavlink.MAVLink_local_position_ned_message)
-_ATTITUDE = raw_factory(mavlink.MAVLink_attitude_message)
 
 _NOTHING: list = []
 LINK_COMPANION = 0
@@ -122,7 +118,15 @@ _WORLD_FRAMES = (
 
 
 class Snapshot(Protocol):
-    """Per-tick telemetry of the whole fleet, already in MAVLink units (see sitl.server)."""
+    """Per-tick telemetry of the whole fleet, already in MAVLink units (see sitl.telemetry).
+
+    The three fast streams come ready-packed for every aircraft, from this tick's state and
+    each autopilot's altitude, climb rate and boot clock.
+    """
+
+    global_position_int: Sequence[RawMessage]
+    local_position_ned: Sequence[RawMessage]
+    attitude: Sequence[RawMessage]
 
     lat_e7: Sequence[int]
     lon_e7: Sequence[int]
@@ -557,40 +561,13 @@ class Vehicle:
                 return mavlink.MAVLink_global_position_int_message(self.time_boot_ms(now_s), 0, 0, 0, 0, 0, 0, 0, 65535)
             if not snap.gps_valid[i]:
                 return None
-            return _GLOBAL_POSITION_INT(
-                self.time_boot_ms(now_s),
-                snap.lat_e7[i],
-                snap.lon_e7[i],
-                int(round((self.home.alt_msl_m + self.alt_m) * 1000.0)),
-                int(round(self.alt_m * 1000.0)),
-                int(round(snap.vn_m_s[i] * 100.0)),
-                int(round(snap.ve_m_s[i] * 100.0)),
-                int(round(-self.climb_m_s * 100.0)),
-                int(math.degrees(snap.yaw_ned_rad[i]) * 100.0) % 36000,
-            )
+            return snap.global_position_int[i]
         if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
             if not position_ok or not snap.gps_valid[i]:
                 return None
-            return _LOCAL_POSITION_NED(
-                self.time_boot_ms(now_s),
-                snap.north_m[i],
-                snap.east_m[i],
-                -self.alt_m,
-                snap.vn_m_s[i],
-                snap.ve_m_s[i],
-                -self.climb_m_s,
-            )
+            return snap.local_position_ned[i]
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
-            yaw = snap.yaw_ned_rad[i]
-            return _ATTITUDE(
-                self.time_boot_ms(now_s),
-                snap.roll_rad[i],
-                0.0,
-                yaw - 2.0 * math.pi if yaw > math.pi else yaw,
-                0.0,
-                0.0,
-                snap.yaw_rate_ned_rad_s[i],
-            )
+            return snap.attitude[i]
         if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:
             have_fix = self.gps_time_ready(now_s) and snap.gps_valid[i]
             speed = math.hypot(snap.vn_m_s[i], snap.ve_m_s[i])

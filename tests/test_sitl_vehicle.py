@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import math
 import os
 import signal
 import subprocess
@@ -15,6 +16,7 @@ from pymavlink.dialects.v20 import all as mavlink
 from sitl.codec import Packer, raw_factory
 from sitl.config import load_mission
 from sitl.server import SitlOptions, SitlServer
+from sitl.telemetry import FleetSnapshot
 
 ROOT = Path(__file__).resolve().parent.parent
 COPTER = load_mission(ROOT / "mission_configs" / "copter_square.yaml")
@@ -65,6 +67,47 @@ def test_packer_matches_pymavlink_byte_for_byte() -> None:
     expected = mavlink.MAVLink_attitude_message(123, 0.1, 0.0, -1.0, 0.0, 0.0, 0.2).pack(reference)
     assert packer.pack(raw) == expected
     assert packer.seq == len(messages) + 1  # advances like MAVLink.send
+
+
+def _reference_fast_streams(vehicle, snap, i: int, now_s: float) -> list:
+    """The three fast streams as pymavlink messages, field by field from the scalars."""
+    yaw = snap.yaw_ned_rad[i]
+    boot_ms = vehicle.time_boot_ms(now_s)
+    return [
+        mavlink.MAVLink_global_position_int_message(
+            boot_ms, snap.lat_e7[i], snap.lon_e7[i],
+            int(round((vehicle.home.alt_msl_m + vehicle.alt_m) * 1000.0)), int(round(vehicle.alt_m * 1000.0)),
+            int(round(snap.vn_m_s[i] * 100.0)), int(round(snap.ve_m_s[i] * 100.0)),
+            int(round(-vehicle.climb_m_s * 100.0)), int(math.degrees(yaw) * 100.0) % 36000,
+        ),
+        mavlink.MAVLink_local_position_ned_message(
+            boot_ms, snap.north_m[i], snap.east_m[i], -vehicle.alt_m, snap.vn_m_s[i], snap.ve_m_s[i], -vehicle.climb_m_s
+        ),
+        mavlink.MAVLink_attitude_message(
+            boot_ms, snap.roll_rad[i], 0.0, yaw - 2.0 * math.pi if yaw > math.pi else yaw, 0.0, 0.0,
+            snap.yaw_rate_ned_rad_s[i],
+        ),
+    ]
+
+
+def test_fleet_payloads_match_pymavlink_for_every_aircraft() -> None:
+    server = _server(PLANE, vehicles=16, seed=4, noise=True, wind_m_s=(3.0, -2.0), autopilot="px4")
+    _run_until(server, 6.3)
+    for i, vehicle in enumerate(server.vehicles):  # climbs and sinks, half-way roundings, zero
+        vehicle.alt_m = 30.0 + 0.0125 * i
+        vehicle.climb_m_s = (-1.005, 0.0, 2.345, -0.125)[i % 4]
+    server.fleet.heading_rad[0] = math.pi / 2.0 + 1e-12  # NED yaw just below 2 pi
+    f = server.fleet
+    snap = FleetSnapshot(
+        server.now_s, f, server.gps, server.frame, server.wind_now_m_s, server.home_x_m, server.home_y_m, server.vehicles
+    )
+    fast = (snap.global_position_int, snap.local_position_ned, snap.attitude)
+    for i, vehicle in enumerate(server.vehicles):
+        packer = Packer(vehicle.system_id, 1)
+        reference = mavlink.MAVLink(None, vehicle.system_id, 1)
+        for raw, msg in zip((stream[i] for stream in fast), _reference_fast_streams(vehicle, snap, i, server.now_s)):
+            reference.seq = packer.seq
+            assert packer.pack(raw) == msg.pack(reference), (i, msg.get_type())
 
 
 def test_arducopter_stops_exactly_3_s_after_the_last_setpoint() -> None:
