@@ -99,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gcs-port", type=_port, default=14400, help="ground-station socket (GCS uses udpout to it)")
     p.add_argument("--gcs-out", type=_host_port, action="append", default=[], metavar="HOST:PORT",
                    help="also push ground-station traffic here unasked (e.g. 127.0.0.1:14550 for QGroundControl)")
-    p.add_argument("--tick-hz", type=_non_negative, default=50.0, help="simulation steps per simulated second")
+    p.add_argument("--tick-hz", type=_non_negative, default=20.0, help="simulation steps per simulated second")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="sensor noise on/off (default: the mission's simulation.noise)")
     p.add_argument("--loss", type=_probability, default=0.0, help="companion link packet loss, each direction")

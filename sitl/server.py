@@ -39,6 +39,7 @@ from sitl.telemetry import FleetSnapshot
 from sitl.vehicle import (
     LINK_COMPANION,
     LINK_GCS,
+    TIME_EPS_S,
     AircraftState,
     Home,
     Timing,
@@ -82,7 +83,7 @@ class SitlOptions:
     gcs_port: int = 14400
     gcs_outputs: tuple[tuple[str, int], ...] = ()
     host: str = "127.0.0.1"
-    tick_hz: float = 50.0
+    tick_hz: float = 20.0
     start: str = "air"
     noise: bool | None = None
     companion_faults: LinkFaults = LinkFaults()
@@ -439,6 +440,7 @@ class SitlServer:
     def tick(self) -> None:
         """Advance the world by one tick of simulated time and emit what is due."""
         dt = self.tick_s
+        start_s = self.now_s
         self._tick_count += 1
         self.now_s = self._tick_count * dt
         now = self.now_s
@@ -451,21 +453,18 @@ class SitlServer:
         while self._events and self._events[0][0] <= now:
             _due, _seq, action, args = heapq.heappop(self._events)
             action(*args)
-        f = self.fleet
-        n = self.n
-        fwd = np.empty(n)
-        yaw_rate = np.empty(n)
-        lateral = np.empty(n)
-        xs, ys, hs, vs = f.x_m.tolist(), f.y_m.tolist(), f.heading_rad.tolist(), f.speed_m_s.tolist()
-        grounded = f.grounded
-        for i, vehicle in enumerate(self.vehicles):
-            fwd[i], yaw_rate[i], lateral[i] = vehicle.control(now, dt, AircraftState(xs[i], ys[i], hs[i], vs[i]))
-            if vehicle.on_ground != grounded[i]:
-                f.set_grounded(i, vehicle.on_ground)
-        f.command(fwd, yaw_rate, lateral)
         if self.fixed_wing:
             self.wind_now_m_s = self.wind.sample(dt)
-        f.step(dt, self.wind_now_m_s)
+        # A setpoint timeout inside the tick splits the physics step there (rarely: setpoints
+        # arrive at tick times and the firmwares' timeouts are whole ticks at the default rate).
+        inside = sorted(
+            {d for d in (v.setpoint_deadline_s() for v in self.vehicles) if start_s + TIME_EPS_S < d < now - TIME_EPS_S}
+        )
+        for end_s in inside:
+            self._fly(end_s, end_s - start_s)
+            start_s = end_s
+        self._fly(now, now - start_s)
+        f = self.fleet
         snapshot = FleetSnapshot(
             now, f, self.gps, self.frame, self.wind_now_m_s, self.home_x_m, self.home_y_m, self.vehicles
         )
@@ -484,6 +483,21 @@ class SitlServer:
             self._next_radar_s += self.radar_interval_s
             self._radar_scan(now)
         self.stats["ticks"] += 1
+
+    def _fly(self, end_s: float, dt_s: float) -> None:
+        """The autopilots decide, then the airframes fly ``dt_s`` up to ``end_s``."""
+        f = self.fleet
+        xs, ys, hs, vs = f.x_m.tolist(), f.y_m.tolist(), f.heading_rad.tolist(), f.speed_m_s.tolist()
+        commands = [
+            vehicle.control(end_s, dt_s, AircraftState(x, y, h, v))
+            for vehicle, x, y, h, v in zip(self.vehicles, xs, ys, hs, vs)
+        ]
+        for i, (vehicle, grounded) in enumerate(zip(self.vehicles, f.grounded.tolist())):
+            if vehicle.on_ground != grounded:
+                f.set_grounded(i, vehicle.on_ground)
+        fwd, yaw_rate, lateral = np.array(commands).T
+        f.command(fwd, yaw_rate, lateral)
+        f.step(dt_s, self.wind_now_m_s)
 
     def _radar_scan(self, now: float) -> None:
         f = self.fleet

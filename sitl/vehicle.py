@@ -54,6 +54,8 @@ PLANE_CLIMB_M_S = 3.0
 HEADING_GAIN_1_S = 1.5
 PX4_TAKEOFF_CLIMB_M_S = 1.5
 LANDED_DISARM_DELAY_S = 2.0
+TIME_EPS_S = 1e-9
+"""Simulated times this close are the same instant: tick times are sums of floats."""
 
 # Which messages each ArduPilot stream group (REQUEST_DATA_STREAM) switches on.
 ARDUPILOT_STREAM_GROUPS = {
@@ -331,11 +333,27 @@ class Vehicle:
             return 0.0, 0.0, 0.0
         return fwd, yaw_rate, lateral
 
+    def setpoint_deadline_s(self) -> float:
+        """When a setpoint timeout would change what this autopilot flies, if nothing new arrives.
+
+        The server ends a physics step there, so a timeout takes effect at its exact simulated
+        time whatever the tick rate: the step up to the deadline flies the setpoint, the step
+        after it the timeout behaviour. math.inf when no timeout is pending.
+        """
+        if self.failed or self._behaviour != "guided":
+            return math.inf
+        p = self.profile
+        if p.autopilot == "ardupilot" and self._fixed_wing:
+            return self._last_guided_command_s + self._param("GUID_TIMEOUT", p.setpoint_timeout_s)
+        deadline = math.inf if self._setpoint is None else self._setpoint.received_s + p.setpoint_timeout_s
+        if p.timeout_action == "hold":
+            deadline = min(deadline, self._last_setpoint_s + self._param("COM_OF_LOSS_T", p.setpoint_timeout_s))
+        return deadline
+
     def _check_timeouts(self, now_s: float) -> None:
         p = self.profile
         if self.behaviour == "guided" and p.timeout_action == "hold":
-            timeout = self._param("COM_OF_LOSS_T", p.setpoint_timeout_s)
-            if now_s - self._last_setpoint_s > timeout:
+            if now_s > self._last_setpoint_s + self._param("COM_OF_LOSS_T", p.setpoint_timeout_s) + TIME_EPS_S:
                 self._status(mavlink.MAV_SEVERITY_CRITICAL, "Failsafe activated: no offboard signal")
                 self._enter_mode(p.hold_mode, now_s, announce=False)
         if self.armed and self.on_ground and not self._fixed_wing:
@@ -402,8 +420,7 @@ class Vehicle:
         p = self.profile
         lim = self.limits
         if p.autopilot == "ardupilot" and self._fixed_wing:
-            timeout = self._param("GUID_TIMEOUT", p.setpoint_timeout_s)
-            fresh = now_s - self._last_guided_command_s <= timeout
+            fresh = now_s <= self._last_guided_command_s + self._param("GUID_TIMEOUT", p.setpoint_timeout_s) + TIME_EPS_S
             climb = self._climb_towards(self.target_alt_m)
             if self._target_roll_rad is not None and fresh:
                 v = max(state.speed_m_s, 1.0)
@@ -414,7 +431,7 @@ class Vehicle:
                 return self._target_speed_m_s, yaw_rate, 0.0, climb
             return self._loiter(self._target_speed_m_s) + (climb,)
         sp = self._setpoint
-        timed_out = sp is None or now_s - sp.received_s > p.setpoint_timeout_s
+        timed_out = sp is None or now_s > sp.received_s + p.setpoint_timeout_s + TIME_EPS_S
         if timed_out:
             # PX4 has already switched to HOLD in _check_timeouts; this is ArduCopter's stop.
             if self._fixed_wing:

@@ -137,6 +137,22 @@ def test_px4_holds_exactly_1_s_after_the_last_setpoint() -> None:
     assert server.vehicles[0].heartbeat().custom_mode == (4 << 16) | (3 << 24)
 
 
+def test_a_timeout_between_ticks_acts_at_its_exact_simulated_time() -> None:
+    server = _server(COPTER, vehicles=1, autopilot="px4")  # default tick: 20 Hz
+    server.vehicles[0].params["COM_OF_LOSS_T"][0] = 0.73  # not a whole number of ticks
+    _run_until(server, 6.0)
+    _body_velocity(server, 4.0, 0.0)
+    assert _cmd(server, mavlink.MAV_CMD_DO_SET_MODE, 1, 6) == mavlink.MAV_RESULT_ACCEPTED
+    x0, y0 = float(server.fleet.x_m[0]), float(server.fleet.y_m[0])
+    t_sp = server.now_s
+    _run_until(server, t_sp + 0.7)
+    assert server.vehicles[0].mode_name == "OFFBOARD"
+    _run_until(server, t_sp + 2.0)
+    assert server.vehicles[0].mode_name == "HOLD"
+    flown_m = math.hypot(server.fleet.x_m[0] - x0, server.fleet.y_m[0] - y0)
+    assert flown_m == pytest.approx(4.0 * 0.73, abs=1e-9)
+
+
 def test_fixed_wing_never_stops_and_turns_at_most_w_max() -> None:
     server = _server(PLANE, vehicles=1, autopilot="px4", tick_hz=50.0)
     _run_until(server, 6.0)
