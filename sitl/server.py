@@ -31,11 +31,12 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import all as mavlink
 
-from sitl.codec import Packer, raw_factory
+from sitl.codec import Packer
 from sitl.config import SitlMission
 from sitl.geodesy import LocalFrame
 from sitl.profiles import make_profile
-from sitl.telemetry import FleetSnapshot
+from sitl.radar_feed import OBSTACLE_DISTANCE_3D, scan_payloads
+from sitl.telemetry import FleetSnapshot, time_boot_ms
 from sitl.vehicle import (
     LINK_COMPANION,
     LINK_GCS,
@@ -51,8 +52,6 @@ from sitl.world import AirframeParams, FleetDynamics, GpsModel, Radar, WindModel
 log = logging.getLogger("sitl")
 
 RADAR_COMPONENT_ID = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
-_OBSTACLE_DISTANCE_3D = raw_factory(mavlink.MAVLink_obstacle_distance_3d_message)  # wire order!
-NO_TRACK_ID = 65535
 COPTER_MAX_LATERAL_FRACTION = 1.0
 
 
@@ -216,6 +215,7 @@ class SitlServer:
             self.vehicles.append(vehicle)
             if not airborne:
                 self.fleet.set_grounded(i, True)
+        self._boot_s = np.array([v.timing.boot_s for v in self.vehicles])
         self._failures = sorted((t, sysid) for sysid, t in options.failures_s)
         for sysid, _t in options.failures_s:
             if not 1 <= sysid <= n:
@@ -502,27 +502,16 @@ class SitlServer:
     def _radar_scan(self, now: float) -> None:
         f = self.fleet
         visible = f.alive & ~f.grounded
-        offsets, ids = self.radar.scan_with_ids(f.x_m, f.y_m, visible)
-        max_range = self.mission.radar_range_m
-        radar = mavlink.MAV_DISTANCE_SENSOR_RADAR
-        ned = mavlink.MAV_FRAME_LOCAL_NED
-        for i, vehicle in enumerate(self.vehicles):
+        observer, dx, dy, ids = self.radar.scan_tracks(f.x_m, f.y_m, visible)
+        per_aircraft = scan_payloads(
+            observer, dx, dy, ids, time_boot_ms(now, self._boot_s), self.mission.radar_range_m
+        )
+        msg_id, crc_extra = OBSTACLE_DISTANCE_3D.id, OBSTACLE_DISTANCE_3D.crc_extra
+        for i, (vehicle, scan) in enumerate(zip(self.vehicles, per_aircraft)):
             if vehicle.failed:
                 continue
-            boot_ms = vehicle.time_boot_ms(now)
-            packer = self._radar_packers[i]
-            tracks = offsets[i]
-            if tracks.shape[0] == 0:
-                data = packer.pack(
-                    _OBSTACLE_DISTANCE_3D(boot_ms, math.nan, math.nan, math.nan, 0.0, max_range, NO_TRACK_ID, radar, ned)
-                )
-            else:
-                data = packer.pack_all(
-                    [
-                        _OBSTACLE_DISTANCE_3D(boot_ms, north, east, 0.0, 0.0, max_range, track_id, radar, ned)
-                        for (east, north), track_id in zip(tracks.tolist(), ids[i].tolist())
-                    ]
-                )
+            frame = self._radar_packers[i].frame
+            data = b"".join([frame(msg_id, crc_extra, payload) for payload in scan])
             self._through(
                 self.options.radar_faults, self._radar_link_rng, self._send, self._radar_endpoint, data,
                 self.radar_address(i),

@@ -24,6 +24,7 @@ Interface (all arrays have one entry per aircraft, length n)::
                   false_tracks_per_scan=0.0, rng=None)
     offsets = radar.scan(x_m, y_m, alive)        # list of (k_i, 2) arrays of (dx, dy) metres
     offsets, track_ids = radar.scan_with_ids(x_m, y_m, alive)
+    observer, dx, dy, track_ids = radar.scan_tracks(x_m, y_m, alive)  # flat, by observer
 
     gps = GpsModel(sigma_m=0.0, dropout_probability=0.0, rng=None)
     x_noisy, y_noisy, valid = gps.measure(x_m, y_m)
@@ -332,6 +333,23 @@ class Radar:
         target's identity to anyone but the simulator; false tracks have ids at or above
         ``FALSE_TRACK_ID_BASE``.
         """
+        n = np.asarray(x_m).shape[0]
+        obs, dx, dy, ids = self.scan_tracks(x_m, y_m, alive)
+        offsets = np.stack([dx, dy], axis=1)
+        bounds = np.concatenate([[0], np.cumsum(np.bincount(obs, minlength=n))]).tolist()
+        return (
+            [offsets[a:b] for a, b in zip(bounds[:-1], bounds[1:])],
+            [ids[a:b] for a, b in zip(bounds[:-1], bounds[1:])],
+        )
+
+    def scan_tracks(
+        self, x_m: np.ndarray, y_m: np.ndarray, alive: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every track of every aircraft in flat arrays (observer, dx, dy, track id), by observer.
+
+        The same scan, draw for draw, as ``scan_with_ids``: a caller that encodes all tracks
+        at once need not split them per aircraft first.
+        """
         x = np.asarray(x_m, dtype=float)
         y = np.asarray(y_m, dtype=float)
         n = x.shape[0]
@@ -363,14 +381,7 @@ class Radar:
             dy = np.concatenate([dy, radius * np.sin(angle)])
             ids = np.concatenate([ids, f_ids])
         order = np.argsort(obs, kind="stable")
-        obs, ids = obs[order], ids[order]
-        offsets = np.stack([dx[order], dy[order]], axis=1)
-        bounds = np.concatenate([[0], np.cumsum(np.bincount(obs, minlength=n))]).tolist()
-        ids = ids.astype(np.int64)
-        return (
-            [offsets[a:b] for a, b in zip(bounds[:-1], bounds[1:])],
-            [ids[a:b] for a, b in zip(bounds[:-1], bounds[1:])],
-        )
+        return obs[order], dx[order], dy[order], ids[order].astype(np.int64)
 
 
 def neighbour_pairs(

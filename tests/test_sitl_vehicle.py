@@ -10,12 +10,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
 from sitl.codec import Packer, raw_factory
 from sitl.config import load_mission
 from sitl.server import SitlOptions, SitlServer
+from sitl.radar_feed import OBSTACLE_DISTANCE_3D, scan_payloads
 from sitl.telemetry import FleetSnapshot
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -108,6 +110,30 @@ def test_fleet_payloads_match_pymavlink_for_every_aircraft() -> None:
         for raw, msg in zip((stream[i] for stream in fast), _reference_fast_streams(vehicle, snap, i, server.now_s)):
             reference.seq = packer.seq
             assert packer.pack(raw) == msg.pack(reference), (i, msg.get_type())
+
+
+def test_radar_scan_payloads_match_pymavlink() -> None:
+    observer = np.array([0, 0, 2, 3, 3, 3])  # aircraft 1 sees nothing
+    dx = np.array([10.5, -140.25, 3.0, 0.0, 1e-3, 149.9])
+    dy = np.array([-2.0, 7.75, -99.5, 0.0, 50.0, -0.1])
+    ids = np.array([17, 59999, 60000, 4, 65534, 1])
+    boot_ms = np.array([5_000, 12_345, 0xFFFFFFFF, 1])
+    scans = scan_payloads(observer, dx, dy, ids, boot_ms, 150.0)
+    assert [len(scan) for scan in scans] == [2, 1, 1, 3]
+    radar, ned = mavlink.MAV_DISTANCE_SENSOR_RADAR, mavlink.MAV_FRAME_LOCAL_NED
+    expected = {1: [mavlink.MAVLink_obstacle_distance_3d_message(
+        12_345, radar, ned, 65535, math.nan, math.nan, math.nan, 0.0, 150.0
+    )]}
+    for k, i in enumerate(observer.tolist()):
+        expected.setdefault(i, []).append(mavlink.MAVLink_obstacle_distance_3d_message(
+            int(boot_ms[i]), radar, ned, int(ids[k]), float(dy[k]), float(dx[k]), 0.0, 0.0, 150.0
+        ))
+    for i, scan in enumerate(scans):
+        packer = Packer(i + 1, 196)
+        reference = mavlink.MAVLink(None, i + 1, 196)
+        for payload, msg in zip(scan, expected[i]):
+            reference.seq = packer.seq
+            assert packer.frame(OBSTACLE_DISTANCE_3D.id, OBSTACLE_DISTANCE_3D.crc_extra, payload) == msg.pack(reference)
 
 
 def test_arducopter_stops_exactly_3_s_after_the_last_setpoint() -> None:
