@@ -103,6 +103,26 @@ def payloads(records: np.ndarray) -> list[bytes]:
     return [data[start : start + size] for start in range(0, len(data), size)]
 
 
+def field_order_factory(cls: type) -> "Callable[..., RawMessage]":
+    """``make(*fields)`` in the constructor's order (as ``cls(...)`` takes them) to a RawMessage.
+
+    For the autopilot's 1 Hz messages: the same arguments as the pymavlink class, without
+    building its object. Messages with array or char fields are refused.
+    """
+    types = dict(zip(cls.fieldnames, cls.fieldtypes))
+    if any(cls.array_lengths) or "char" in types.values():
+        raise ValueError(f"{cls.__name__}: array and char fields need the generic Packer.pack path")
+    wire = [cls.fieldnames.index(name) for name in cls.ordered_fieldnames]
+    payload_struct = cls.unpacker
+    msg_id = cls.id
+    crc_extra = cls.crc_extra
+
+    def make(*values) -> RawMessage:
+        return RawMessage(msg_id, crc_extra, payload_struct.pack(*[values[k] for k in wire]))
+
+    return make
+
+
 class Packer:
     """Frames messages from one (system, component) on one link; owns its sequence number."""
 

@@ -216,6 +216,10 @@ class SitlServer:
             if not airborne:
                 self.fleet.set_grounded(i, True)
         self._boot_s = np.array([v.timing.boot_s for v in self.vehicles])
+        self._companion_addresses = [self.companion_address(i) for i in range(n)]
+        self._radar_addresses = [self.radar_address(i) for i in range(n)]
+        self._faultless_companion_links = not options.companion_faults.any
+        self._faultless_radar_links = not options.radar_faults.any
         self._failures = sorted((t, sysid) for sysid, t in options.failures_s)
         for sysid, _t in options.failures_s:
             if not 1 <= sysid <= n:
@@ -357,13 +361,12 @@ class SitlServer:
         heapq.heappush(self._events, (self.now_s + delay_s, next(self._event_seq), action, args))
 
     def _to_companion(self, i: int, data: bytes) -> None:
+        endpoint = self._companion_endpoints[i] if self._companion_endpoints else None
+        if self._faultless_companion_links:
+            self._send(endpoint, data, self._companion_addresses[i])
+            return
         self._through(
-            self.options.companion_faults,
-            self._link_rng,
-            self._send,
-            self._companion_endpoints[i] if self._companion_endpoints else None,
-            data,
-            self.companion_address(i),
+            self.options.companion_faults, self._link_rng, self._send, endpoint, data, self._companion_addresses[i]
         )
 
     def _to_gcs(self, data: bytes) -> None:
@@ -512,9 +515,12 @@ class SitlServer:
                 continue
             frame = self._radar_packers[i].frame
             data = b"".join([frame(msg_id, crc_extra, payload) for payload in scan])
+            if self._faultless_radar_links:
+                self._send(self._radar_endpoint, data, self._radar_addresses[i])
+                continue
             self._through(
                 self.options.radar_faults, self._radar_link_rng, self._send, self._radar_endpoint, data,
-                self.radar_address(i),
+                self._radar_addresses[i],
             )
 
     # ------------------------------------------------------------------ real time

@@ -37,8 +37,16 @@ from typing import NamedTuple, Protocol, Sequence
 
 from pymavlink.dialects.v20 import all as mavlink
 
-from sitl.codec import RawMessage
+from sitl.codec import RawMessage, field_order_factory
 from sitl.profiles import Profile
+
+# The 1 Hz streams skip pymavlink's message objects (replies and one-shots keep them).
+_HEARTBEAT = field_order_factory(mavlink.MAVLink_heartbeat_message)
+_GPS_RAW_INT = field_order_factory(mavlink.MAVLink_gps_raw_int_message)
+_SYS_STATUS = field_order_factory(mavlink.MAVLink_sys_status_message)
+_SYSTEM_TIME = field_order_factory(mavlink.MAVLink_system_time_message)
+_EXTENDED_SYS_STATE = field_order_factory(mavlink.MAVLink_extended_sys_state_message)
+_VFR_HUD = field_order_factory(mavlink.MAVLink_vfr_hud_message)
 
 _NOTHING: list = []
 LINK_COMPANION = 0
@@ -567,10 +575,10 @@ class Vehicle:
             text = "EKF3 IMU0 is using GPS" if self.profile.autopilot == "ardupilot" else "home set"
             self._status(mavlink.MAV_SEVERITY_INFO, text)
 
-    def _build(self, msg_id: int, now_s: float, snap: Snapshot, i: int) -> mavlink.MAVLink_message | None:
+    def _build(self, msg_id: int, now_s: float, snap: Snapshot, i: int) -> mavlink.MAVLink_message | RawMessage | None:
         position_ok = self.estimator_ready(now_s)
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            return self.heartbeat()
+            return _HEARTBEAT(*self._heartbeat_fields())
         if msg_id == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
             if not position_ok:
                 if self.profile.autopilot == "px4":
@@ -590,7 +598,7 @@ class Vehicle:
             speed = math.hypot(snap.vn_m_s[i], snap.ve_m_s[i])
             cog = (int(math.degrees(math.atan2(snap.ve_m_s[i], snap.vn_m_s[i])) * 100.0) % 36000) if speed > 0.2 else 0
             sigma_mm = int(max(self.gps_sigma_m, 0.3) * 1000)
-            return mavlink.MAVLink_gps_raw_int_message(
+            return _GPS_RAW_INT(
                 int((now_s - self.timing.boot_s) * 1e6),
                 mavlink.GPS_FIX_TYPE_3D_FIX if have_fix else mavlink.GPS_FIX_TYPE_NO_FIX,
                 snap.lat_e7[i] if have_fix else 0,
@@ -623,12 +631,12 @@ class Vehicle:
                 health &= ~mavlink.MAV_SYS_STATUS_SENSOR_GPS
             if not position_ok:
                 health &= ~mavlink.MAV_SYS_STATUS_AHRS
-            return mavlink.MAVLink_sys_status_message(
+            return _SYS_STATUS(
                 sensors, sensors, health, 250, 16200, 1200 if self.armed else 50, 90, 0, 0, 0, 0, 0, 0, 0, 0, 0
             )
         if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
             unix_us = self.gps_time_us(now_s) if self.gps_time_ready(now_s) else 0
-            return mavlink.MAVLink_system_time_message(unix_us, self.time_boot_ms(now_s))
+            return _SYSTEM_TIME(unix_us, self.time_boot_ms(now_s))
         if msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             if self.on_ground:
                 landed = mavlink.MAV_LANDED_STATE_ON_GROUND
@@ -639,12 +647,12 @@ class Vehicle:
             else:
                 landed = mavlink.MAV_LANDED_STATE_IN_AIR
             vtol = mavlink.MAV_VTOL_STATE_UNDEFINED
-            return mavlink.MAVLink_extended_sys_state_message(vtol, landed)
+            return _EXTENDED_SYS_STATE(vtol, landed)
         if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
             return self.home_position(now_s)
         if msg_id == mavlink.MAVLINK_MSG_ID_VFR_HUD:
             heading_deg = int(math.degrees(snap.yaw_ned_rad[i])) % 360
-            return mavlink.MAVLink_vfr_hud_message(
+            return _VFR_HUD(
                 snap.airspeed_m_s[i],
                 math.hypot(snap.vn_m_s[i], snap.ve_m_s[i]),
                 heading_deg,
@@ -657,6 +665,9 @@ class Vehicle:
         return None
 
     def heartbeat(self) -> mavlink.MAVLink_heartbeat_message:
+        return mavlink.MAVLink_heartbeat_message(*self._heartbeat_fields())
+
+    def _heartbeat_fields(self) -> tuple[int, int, int, int, int, int]:
         behaviour = self.behaviour
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
         if behaviour in ("guided", "rtl", "land", "takeoff", "hold", "mission"):
@@ -668,9 +679,7 @@ class Vehicle:
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
-        return mavlink.MAVLink_heartbeat_message(
-            self.profile.mav_type, self.profile.mav_autopilot, base, self.custom_mode, state, 3
-        )
+        return self.profile.mav_type, self.profile.mav_autopilot, base, self.custom_mode, state, 3
 
     def home_position(self, now_s: float) -> mavlink.MAVLink_home_position_message | None:
         if not self.estimator_ready(now_s):

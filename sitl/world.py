@@ -152,7 +152,9 @@ class FleetDynamics:
         ):
             if value is None:
                 continue
-            array = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
+            array = np.asarray(value, dtype=float)
+            if array.shape != target.shape:
+                array = np.broadcast_to(array, target.shape)
             keep = np.isnan(array)
             if keep.any():
                 target[:] = np.where(keep, target, np.clip(np.where(keep, 0.0, array), lo, hi))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 
-from sitl.codec import Packer, raw_factory
+from sitl.codec import Packer, field_order_factory, raw_factory
 from sitl.config import load_mission
 from sitl.server import SitlOptions, SitlServer
 from sitl.radar_feed import OBSTACLE_DISTANCE_3D, scan_payloads
@@ -69,6 +69,34 @@ def test_packer_matches_pymavlink_byte_for_byte() -> None:
     expected = mavlink.MAVLink_attitude_message(123, 0.1, 0.0, -1.0, 0.0, 0.0, 0.2).pack(reference)
     assert packer.pack(raw) == expected
     assert packer.seq == len(messages) + 1  # advances like MAVLink.send
+
+
+def test_one_hertz_streams_match_pymavlink() -> None:
+    examples = [
+        (mavlink.MAVLink_heartbeat_message, (1, 12, 217, 4 | 3 << 24, 4, 3)),
+        (mavlink.MAVLink_gps_raw_int_message, (
+            12_000_000, 3, 368_000_123, -1_219_000_456, 51_234, 121, 200, 1_803, 35_999, 14, 0, 1500, 3000, 250, 0, 0,
+        )),
+        (mavlink.MAVLink_sys_status_message, (
+            0x20_3C2F, 0x20_3C2F, 0x20_1C2F, 250, 16200, 1200, 90, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        )),
+        (mavlink.MAVLink_system_time_message, (1_700_000_000_123_456, 4_294_967_295)),
+        (mavlink.MAVLink_system_time_message, (0, 0)),  # all-zero payload
+        (mavlink.MAVLink_extended_sys_state_message, (0, 2)),
+        (mavlink.MAVLink_vfr_hud_message, (18.25, 17.9, 359, 45, 50.5, -0.75)),
+    ]
+    packer = Packer(3, 1)
+    reference = mavlink.MAVLink(None, 3, 1)
+    for cls, values in examples:
+        reference.seq = packer.seq
+        assert packer.pack(field_order_factory(cls)(*values)) == cls(*values).pack(reference), cls.__name__
+    server = _server(PLANE, vehicles=1, autopilot="ardupilot")
+    vehicle = server.vehicles[0]
+    raw = vehicle._build(mavlink.MAVLINK_MSG_ID_HEARTBEAT, 0.0, None, 0)
+    reference.seq = packer.seq
+    assert packer.pack(raw) == vehicle.heartbeat().pack(reference)
+    with pytest.raises(ValueError, match="array and char"):
+        field_order_factory(mavlink.MAVLink_statustext_message)
 
 
 def _reference_fast_streams(vehicle, snap, i: int, now_s: float) -> list:
