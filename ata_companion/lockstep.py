@@ -17,6 +17,7 @@ import numpy as np
 
 from ata_companion.core import plan
 from ata_companion.core.allocation import allocate
+from ata_companion.core.config import MissionSpec
 from ata_companion.core.machine import FAILED, ON_STATION, AtaMachine
 from ata_companion.core.types import (
     Assigned,
@@ -254,15 +255,11 @@ def summarise(
     }
 
 
-def min_iterations(spec, vehicles: int) -> int:
+def min_iterations(spec: MissionSpec, vehicles: int) -> int:
     """How many curves the schedule needs at the least: the first one short enough for n."""
-    length = plan.first_length_m(spec)
     limit = spec.ata.spacing_limit_fraction * spec.sensors.radar_range_m
-    for k in range(spec.ata.max_iterations):
-        if length / vehicles <= limit:
-            return k + 1
-        length = plan.next_length_m(spec, length)
-    return spec.ata.max_iterations + 1
+    lengths = plan.schedule_m(spec)
+    return next((k + 1 for k, length in enumerate(lengths) if length / vehicles <= limit), len(lengths) + 1)
 
 
 def _event(vehicle: int, out: object) -> dict[str, Any]:
@@ -315,14 +312,12 @@ def _scatter_area(mission: Mission) -> np.ndarray:
     return np.asarray(mission.spec.area_m, dtype=float)
 
 
-def _time_limit_s(spec, bound_s: float) -> float:
+def _time_limit_s(spec: MissionSpec, bound_s: float) -> float:
     """Long enough for every allowed iteration plus the flight to station, never past (6)."""
     total = 0.0
-    length = plan.first_length_m(spec)
-    for k in range(spec.ata.max_iterations):
-        p = plan.plan_iteration(spec, k, length, total)
-        if p is None:
+    for k, length in enumerate(plan.schedule_m(spec)):
+        curve_plan = plan.plan_iteration(spec, k, length, total)
+        if curve_plan is None:
             break
-        total = p.t_end_s
-        length = plan.next_length_m(spec, length)
+        total = curve_plan.t_end_s
     return min(bound_s, total + 2.0 * plan.transit_window_s(spec) + 600.0)

@@ -131,6 +131,16 @@ def next_length_m(spec: MissionSpec, length_m: float) -> float:
     return max(min_length_m(spec), spec.ata.min_spacing_m / spec.sensors.radar_range_m * length_m)
 
 
+def schedule_m(spec: MissionSpec) -> list[float]:
+    """L_0, L_1, ...: every curve length the fleet may fly, up to the iteration cap."""
+    lengths: list[float] = []
+    length = first_length_m(spec)
+    while len(lengths) < spec.ata.max_iterations and length >= min_length_m(spec):
+        lengths.append(length)
+        length = next_length_m(spec, length)
+    return lengths
+
+
 def min_length_m(spec: MissionSpec) -> float:
     """The shortest curve still admissible: a circle of the planning turn radius, with 2 % slack."""
     return 2.0 * math.pi * spec.turn_radius_m * 1.02
