@@ -140,6 +140,8 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
     if args.timeout is not None and not args.timeout > 0.0:
         raise ConfigError("--timeout", "must be > 0", args.timeout)
     mission = load_mission(args.config)
+    if args.autopilot == "px4" and mission.frame == "plane":
+        raise ConfigError("--autopilot", f"the agent flies PX4 multicopters only; {mission.spec.name} is a fixed-wing mission", "px4")
     noise = bool(mission.simulation.get("noise", False)) if args.noise is None else bool(args.noise)
     speedup = _speedup(args.speedup, args.vehicles)
     name = f"sitl-{mission.spec.name}-n{args.vehicles}-s{args.seed}"
@@ -222,6 +224,7 @@ class _Demo:
         self.sitl: Child | None = None
         self.agents: list[Child] = []
         self.wall: dict[str, float] = {}
+        self._next_cpu_sample_s = 0.0
 
     # -- the run ---------------------------------------------------------------------------
 
@@ -296,7 +299,7 @@ class _Demo:
             "--tick-hz", f"{o.tick_hz:g}",
             "--noise" if o.noise else "--no-noise",
         ]
-        self.sitl = self.group.start("sitl", argv)
+        self.sitl = self.group.start("sitl", argv, stop_last=True)
 
     def _start_trigger(self) -> Child:
         argv = [
@@ -326,6 +329,9 @@ class _Demo:
                 return "time limit"
             if self.o.timeout_wall_s is not None and self._elapsed() > self.o.timeout_wall_s:
                 return "wall-clock timeout"
+            if time.monotonic() >= self._next_cpu_sample_s:
+                self._next_cpu_sample_s = time.monotonic() + 1.0
+                self.group.sample_cpu()
             await asyncio.sleep(POLL_WALL_S)
 
     def _status(self, t_s: float | None) -> str:
@@ -389,6 +395,7 @@ class _Demo:
                       "radar": [o.radar_port(0), o.radar_port(o.vehicles - 1)]},
             "autopilot": o.autopilot, "tick_hz": o.tick_hz, "setpoint_rate_hz": o.setpoint_rate_hz,
             "exit_codes": {c.name: c.exit_code() for c in self.group.children},
+            "cpu_s": _cpu_summary(self.group.cpu_s),
         }
         (out / "sitl.json").write_text(json.dumps(run_info, indent=2) + "\n", encoding="utf-8")
         print(json.dumps({k: summary[k] for k in ("outcome", "reason", "allocation", "expected", "iterations",
@@ -403,12 +410,28 @@ class _Demo:
         return 0 if summary["outcome"] == "allocated" else 1
 
 
-def _lag_stats(lags: list[float]) -> dict[str, float] | None:
+def _cpu_summary(cpu_s: dict[str, float]) -> dict[str, float]:
+    agents = [v for k, v in cpu_s.items() if k.startswith("agent-")]
+    out = {"sitl": cpu_s.get("sitl"), "trigger": cpu_s.get("trigger"),
+           "agents_total": sum(agents), "agent_max": max(agents, default=None),
+           "this_process": time.process_time()}
+    return {k: None if v is None else round(v, 2) for k, v in out.items()}
+
+
+def _lag_stats(lags: list[tuple[str, float]]) -> dict[str, Any] | None:
+    """Median, 95th percentile and maximum of the agents' lag, overall and per phase change."""
     if not lags:
         return None
-    ordered = sorted(lags)
-    return {"median": round(statistics.median(ordered), 3), "p95": round(ordered[int(0.95 * (len(ordered) - 1))], 3),
-            "max": round(ordered[-1], 3), "samples": len(ordered)}
+
+    def stats(values: list[float]) -> dict[str, float]:
+        ordered = sorted(values)
+        return {"median": round(statistics.median(ordered), 3), "p95": round(ordered[int(0.95 * (len(ordered) - 1))], 3),
+                "max": round(ordered[-1], 3), "samples": len(ordered)}
+
+    by_change: dict[str, list[float]] = {}
+    for change, lag_s in lags:
+        by_change.setdefault(change, []).append(lag_s)
+    return stats([lag_s for _, lag_s in lags]) | {"by_phase_change": {k: stats(v) for k, v in by_change.items()}}
 
 
 def _last_line(path: Path) -> str:

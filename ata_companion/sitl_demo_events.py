@@ -169,12 +169,14 @@ class FleetRecord:
             latest = times[-1] if latest is None else max(latest, times[-1])
         return latest
 
-    def lags(self, sim_at_wall: Callable[[float], float | None], logged_wall_s: dict[int, list[float]]) -> list[float]:
+    def lags(self, sim_at_wall: Callable[[float], float | None],
+             logged_wall_s: dict[int, list[float]]) -> list[tuple[str, float]]:
         """Per phase change: the simulator's clock when the agent logged it, minus its time.
 
         How far behind the simulator each agent was running when it decided: every machine
         switches phase at common GPS instants, so this samples all of them at every switch.
         ``logged_wall_s`` holds each agent's phase log lines' wall stamps (``agent_log_phase_walls``).
+        Returns ("old->new", lag_s) pairs.
         """
         out = []
         for sysid, aircraft in self._aircraft.items():
@@ -182,7 +184,7 @@ class FleetRecord:
             for record, wall_s in zip(phases, logged_wall_s.get(sysid, ())):
                 sim_s = sim_at_wall(wall_s)
                 if sim_s is not None:
-                    out.append(sim_s - record["t_s"])
+                    out.append((f"{record.get('old')}->{record.get('new')}", sim_s - record["t_s"]))
         return out
 
     # -- what the report and the summary need ----------------------------------------------

@@ -49,6 +49,7 @@ class Child:
     name: str
     process: subprocess.Popen
     log_path: Path
+    stop_last: bool = False
 
     @property
     def pid(self) -> int:
@@ -65,44 +66,64 @@ class ProcessGroup:
         self.log_dir = log_dir
         self.children: list[Child] = []
         self._logs: list[IO[bytes]] = []
+        self.cpu_s: dict[str, float] = {}
 
-    def start(self, name: str, argv: Sequence[str], *, stdin_pipe: bool = False) -> Child:
+    def start(self, name: str, argv: Sequence[str], *, stop_last: bool = False) -> Child:
+        """Start ``argv`` with its output in ``<log_dir>/<name>.log``.
+
+        ``stop_last`` children (the simulator) are stopped only after the others have ended,
+        so agents still hand their aircraft back to the autopilot on the way out.
+        """
         log_path = self.log_dir / f"{name}.log"
         log = open(log_path, "wb")
         self._logs.append(log)
         process = subprocess.Popen(
             list(argv),
-            stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL,
+            stdin=subprocess.DEVNULL,
             stdout=log,
             stderr=subprocess.STDOUT,
             start_new_session=True,
             preexec_fn=_child_setup if _LIBC is not None else None,
             env=os.environ | {"PYTHONUNBUFFERED": "1"},
         )
-        child = Child(name, process, log_path)
+        child = Child(name, process, log_path, stop_last)
         self.children.append(child)
         return child
+
+    def sample_cpu(self) -> None:
+        """Note each running child's CPU seconds so far (kept after it exits; Linux /proc only)."""
+        for child in self.children:
+            cpu_s = _cpu_s(child.pid)
+            if cpu_s is not None:
+                self.cpu_s[child.name] = cpu_s
 
     def running(self) -> list[Child]:
         return [c for c in self.children if c.exit_code() is None]
 
     def close(self, grace_s: float = 5.0) -> None:
-        """SIGTERM every child still running, wait up to ``grace_s``, then SIGKILL the rest."""
-        for child in self.running():
-            _signal(child, signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        for child in self.children:
-            remaining = deadline - time.monotonic()
-            try:
-                child.process.wait(max(remaining, 0.0))
-            except subprocess.TimeoutExpired:
-                pass
-        for child in self.running():
-            _signal(child, signal.SIGKILL)
-            child.process.wait()
+        """Stop every child: SIGTERM, up to ``grace_s`` to exit, then SIGKILL; ``stop_last`` ones last."""
+        self.sample_cpu()
+        for last in (False, True):
+            self._stop([c for c in self.children if c.stop_last == last], grace_s)
         for log in self._logs:
             log.close()
         self._logs.clear()
+
+    @staticmethod
+    def _stop(children: list[Child], grace_s: float) -> None:
+        for child in children:
+            if child.exit_code() is None:
+                _signal(child, signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for child in children:
+            try:
+                child.process.wait(max(deadline - time.monotonic(), 0.0))
+            except subprocess.TimeoutExpired:
+                pass
+        for child in children:
+            if child.exit_code() is None:
+                _signal(child, signal.SIGKILL)
+                child.process.wait()
 
     def __enter__(self) -> ProcessGroup:
         return self
@@ -118,3 +139,16 @@ def _signal(child: Child, signum: int) -> None:
         pass
     except PermissionError:
         child.process.send_signal(signum)
+
+
+_CLOCK_TICKS_S = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def _cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a live process, from /proc (None where unavailable)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as handle:
+            fields = handle.read().rsplit(b")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / _CLOCK_TICKS_S

@@ -1,0 +1,146 @@
+"""``ata-companion --sitl`` end to end: the real ``ata-sitl``, one ``ata-companion run`` per
+aircraft and ``ata-companion trigger``, all separate processes talking MAVLink over UDP.
+
+The fleet is small (tests/data/sitl_tiny.yaml, four quadrotors, one iteration, about 270
+simulated seconds) and flown at 20x, so the whole run takes a quarter of a minute.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ata_companion import sitl_demo
+from ata_companion.sitl_demo_events import FleetRecord, to_lockstep_event
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "tests" / "data" / "sitl_tiny.yaml"
+LOCKSTEP_PHASE_KEYS = {"vehicle", "t_s", "event", "iteration", "from", "to", "reason"}
+
+
+def _free_base_port(count: int) -> int:
+    for base in range(23000, 60000, 200):
+        try:
+            socks = []
+            for port in range(base, base + count):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free ports")
+
+
+def _processes_mentioning(text: str) -> list[str]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if text in cmdline:
+            found.append(f"{entry.name}: {cmdline}")
+    return found
+
+
+def _demo(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ata_companion.cli", "--sitl", *args],
+                          capture_output=True, text=True, timeout=timeout_s, cwd=ROOT)
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
+def test_small_fleet_allocates_through_real_processes(tmp_path: Path) -> None:
+    vehicles = 4
+    base = _free_base_port(1 + 2 * vehicles)
+    report_dir = tmp_path / "report"
+    result = _demo("--config", str(TINY), "--vehicles", str(vehicles), "--seed", "2", "--speedup", "20",
+                   "--base-port", str(base), "--report", str(report_dir))
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert f"report: {report_dir.resolve()}" in result.stderr
+
+    summary = json.loads((report_dir / "summary.json").read_text())
+    assert summary["mode"] == "sitl"
+    assert summary["outcome"] == "allocated", summary
+    assert summary["allocation"] == {"north": 2, "south_west": 1, "south_east": 1}
+    assert summary["correct"] is True
+    assert summary["t_on_station_s"] is not None and 0 < summary["t_on_station_s"] < summary["t_end_s"] + 1.0
+
+    events = [json.loads(line) for line in (report_dir / "events.jsonl").read_text().splitlines()]
+    assigned = [e for e in events if e["event"] == "assigned"]
+    assert sorted(e["vehicle"] for e in assigned) == [1, 2, 3, 4]
+    phases = [e for e in events if e["event"] == "phase"]
+    assert phases and all(LOCKSTEP_PHASE_KEYS <= set(e) for e in phases)
+    first_transit = min(e["t_s"] for e in phases if e["to"] == "transit")
+    assert abs(first_transit) < 1.0  # times count from t0, as in the lockstep's events
+
+    for name in ("fig6a_scatter.png", "fig7a_equal_spacing.png", "fig1b_allocation.png", "trajectories.npz"):
+        assert (report_dir / name).is_file(), name
+
+    # No child outlives the demo: every agent, the simulator and the trigger named these ports.
+    assert not _processes_mentioning(f"127.0.0.1:{base + 1}")
+    assert not _processes_mentioning(f"--gcs-port {base} ")
+    assert not _processes_mentioning(str(report_dir))
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--vehicles", "0"], "--vehicles"),
+        (["--speedup", "fast"], "--speedup"),
+        (["--config", "/nonexistent/mission.yaml"], "/nonexistent/mission.yaml"),
+        (["--setpoint-rate", "2"], "--setpoint-rate"),
+    ],
+)
+def test_user_errors_exit_2_with_one_line(args: list[str], needle: str) -> None:
+    result = _demo(*args, timeout_s=60.0)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in result.stderr, result.stderr
+
+
+def test_busy_base_port_is_a_user_error() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
+        held.bind(("127.0.0.1", 0))
+        port = held.getsockname()[1]
+        result = _demo("--vehicles", "2", "--base-port", str(port - 2), timeout_s=60.0)
+    assert result.returncode == 2
+    assert "in use" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_agent_records_map_to_the_lockstep_shape() -> None:
+    t0 = 1_800_000_000.0
+    phase = {"event": "phase", "system_id": 3, "t_s": t0 + 12.5, "iteration": 0, "old": "transit", "new": "spacing", "reason": "r"}
+    assert to_lockstep_event(3, phase, t0) == {"vehicle": 3, "t_s": 12.5, "event": "phase", "iteration": 0,
+                                               "from": "transit", "to": "spacing", "reason": "r"}
+    decision = {"event": "decision", "system_id": 3, "t_s": t0 + 20.0, "iteration": 1, "abstained": False, "reason": "ok",
+                "n_estimate": 4, "n_estimate_raw": 4.00012, "index_on_curve": 2, "subtask_id": "north"}
+    assert to_lockstep_event(3, decision, t0) == {"vehicle": 3, "t_s": 20.0, "event": "decision", "iteration": 1,
+                                                  "abstained": False, "reason": "ok", "n": 4, "n_raw": 4.0001, "index": 2,
+                                                  "subtask": "north"}
+
+    fleet = FleetRecord(2)
+    fleet.add(1, {"event": "trigger", "t_s": t0 - 10.0, "t0_s": t0})
+    fleet.add(2, {"event": "trigger", "t_s": t0 - 10.0, "t0_s": t0})
+    fleet.add(1, {"event": "assigned", "t_s": t0 + 30.0, "iteration": 0, "subtask": "north", "rank": 1, "members": 2})
+    fleet.add(2, {"event": "failed", "t_s": t0 + 31.0, "reason": "could not take control: refused"})
+    assigned, failed, _ = fleet.outcomes()
+    assert assigned[0].subtask_id == "north" and assigned[0].t_s == pytest.approx(30.0)
+    assert failed[1].reason.startswith("could not take control") and failed[1].t_s == pytest.approx(31.0)
+
+
+def test_auto_speedup_shares_the_cores() -> None:
+    assert sitl_demo.auto_speedup(32, cores=2) < sitl_demo.auto_speedup(4, cores=2)
+    assert sitl_demo.auto_speedup(4, cores=2) <= sitl_demo.MAX_AUTO_SPEEDUP
+    assert sitl_demo.auto_speedup(1000, cores=1) >= 1.0
