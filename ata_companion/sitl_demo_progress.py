@@ -107,9 +107,11 @@ class ProgressLine:
         parts = [f"t={t_s:7.0f} s", f"x{speedup:.1f}" if speedup else "x?", f"iteration {iteration}", counts]
         finished = phases.get("on_station", 0) + phases.get("failed", 0) == sum(phases.values())
         target = None if finished else schedule.on_station_by_s(iteration)
-        if target is not None:
+        if target is not None and target < t_s:
+            parts.append(f"on station due (planned by ~t={target:.0f} s)")
+        elif target is not None:
             eta = f"on station by ~t={target:.0f} s if this check holds"
             if speedup:
-                eta += f" (ETA {_clock(max(target - t_s, 0.0) / speedup)})"
+                eta += f" (ETA {_clock((target - t_s) / speedup)})"
             parts.append(eta)
         return " | ".join(parts)
