@@ -124,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
     except RunError as exc:
         print(f"ata-companion: {exc}", file=sys.stderr)
         return 1
+    except asyncio.CancelledError:  # SIGTERM: every child has been stopped on the way out
+        print("ata-companion: stopped (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
 
 
 def options_from_args(args: argparse.Namespace) -> DemoOptions:
@@ -148,8 +151,10 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
     speedup = _speedup(args.speedup, args.vehicles)
     name = f"sitl-{mission.spec.name}-n{args.vehicles}-s{args.seed}"
     report_dir = Path(args.report) if args.report else Path("reports") / name
-    if report_dir.exists() and not report_dir.is_dir():
-        raise ConfigError("--report", "exists and is not a directory", str(report_dir))
+    try:
+        (report_dir / "logs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError("--report", f"cannot create the report directory: {exc.strerror}", str(report_dir)) from None
     ports = 1 + 2 * args.vehicles
     if args.base_port is None:
         base_port = _free_port_range(ports)
@@ -231,9 +236,9 @@ class _Demo:
     # -- the run ---------------------------------------------------------------------------
 
     async def fly(self) -> int:
-        self.log_dir.mkdir(parents=True, exist_ok=True)
         for stale in self.log_dir.glob("*"):
-            stale.unlink()
+            if stale.is_file():
+                stale.unlink()  # agents append to their event files
         loop = asyncio.get_running_loop()
         task = asyncio.current_task()
         assert task is not None
@@ -261,14 +266,19 @@ class _Demo:
             self.wall["flown"] = self._elapsed()
         finally:
             self.progress.done()
-            self.tracker.close()  # its reader ends on the closed link
-            if tracker_task is not None:
-                tracker_task.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await asyncio.wait_for(tracker_task, 5.0)
-            self.group.close()
-            self._read_events()
+            try:
+                await self._stop_tracker(tracker_task)
+            finally:
+                self.group.close()
+                self._read_events()
         return self._finish(outcome)
+
+    async def _stop_tracker(self, task: asyncio.Task[None] | None) -> None:
+        self.tracker.close()  # its reader ends on the closed link
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, TimeoutError):
+                await asyncio.wait_for(task, 5.0)
 
     def _start_agents(self) -> None:
         mission_path = self.o.mission.path
@@ -280,8 +290,7 @@ class _Demo:
                 "--config", mission_path,
                 "--events", str(self.files[i].path),
                 "--setpoint-rate", f"{self.o.setpoint_rate_hz:g}",
-                "--exit-when-done",
-            ]
+            ]  # no --exit-when-done: an aircraft keeps its slot until the whole fleet is done
             self.agents.append(self.group.start(f"agent-{i + 1:03d}", argv))
 
     def _start_sitl(self) -> None:

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -144,3 +146,31 @@ def test_auto_speedup_shares_the_cores() -> None:
     assert sitl_demo.auto_speedup(32, cores=2) < sitl_demo.auto_speedup(4, cores=2)
     assert sitl_demo.auto_speedup(4, cores=2) <= sitl_demo.MAX_AUTO_SPEEDUP
     assert sitl_demo.auto_speedup(1000, cores=1) >= 1.0
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
+def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
+    vehicles = 3
+    base = _free_base_port(1 + 2 * vehicles)
+    report_dir = tmp_path / "report"
+    demo = subprocess.Popen(
+        [sys.executable, "-m", "ata_companion.cli", "--sitl", "--config", str(TINY), "--vehicles", str(vehicles),
+         "--speedup", "5", "--base-port", str(base), "--report", str(report_dir)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        sitl_log = report_dir / "logs" / "sitl.log"
+        deadline = time.monotonic() + 60.0
+        while not (sitl_log.is_file() and "GCS socket" in sitl_log.read_text(errors="replace")):
+            assert demo.poll() is None and time.monotonic() < deadline, "the simulator never came up"
+            time.sleep(0.1)
+        assert _processes_mentioning(f"--gcs-port {base} ")  # the children are there ...
+        demo.send_signal(signal.SIGINT)
+        _, stderr = demo.communicate(timeout=30.0)
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    assert demo.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert not _processes_mentioning(f"--gcs-port {base} ")  # ... and gone with the demo
+    assert not _processes_mentioning(str(report_dir))
