@@ -163,6 +163,10 @@ def test_arducopter_guided_arm_takeoff_fly_clamped_and_stop_after_3_s() -> None:
             c.until_accepted(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10.0)
             c.recv("GLOBAL_POSITION_INT", cond=lambda m: m.relative_alt > 9500, timeout_s=10.0)
             # Ask for more than the airframe can: 50 m/s and 3 rad/s (limits 10 m/s, 60 deg/s).
+            # The turn is timed from a state taken once the setpoints are being flown, so a
+            # loaded machine delaying the first datagram cannot shorten it.
+            c.send(_velocity_body(1, 50.0, 0.0, 3.0))
+            _wait(lambda: sitl.call(sitl.server.true_state, 1)["yaw_rate_rad_s"] != 0.0)
             s0 = sitl.call(sitl.server.true_state, 1)
             deadline = time.monotonic() + 0.5
             while time.monotonic() < deadline:
