@@ -80,7 +80,9 @@ class AgentConfig:
     """How one agent runs. Rates and ages count in autopilot time unless named ``_wall_s``."""
 
     setpoint_rate_hz: float = 10.0
-    telemetry_rate_hz: float = 20.0  # asked of the autopilot; ticks ride on it, so > setpoint rate
+    # Position rate asked of the autopilot; None = the setpoint rate. Ticks ride on telemetry,
+    # so it must not be slower; every fix beyond one per tick is decoded for nothing.
+    telemetry_rate_hz: float | None = None
     system_id: int | None = None  # None = learn it from the autopilot's HEARTBEAT
     altitude_m: float | None = None  # above home; None = hold the altitude found at engagement
     max_trigger_late_s: float = 5.0
@@ -89,6 +91,10 @@ class AgentConfig:
     command_retry_wall_s: float = 60.0  # GUIDED / arming refused while the estimator settles
     climb_gain_1_s: float = 0.5
     max_climb_m_s: float = 1.0
+
+    @property
+    def position_rate_hz(self) -> float:
+        return self.setpoint_rate_hz if self.telemetry_rate_hz is None else self.telemetry_rate_hz
 
     def __post_init__(self) -> None:
         if self.setpoint_rate_hz < 4.0:
@@ -153,6 +159,7 @@ class Agent:
         self._triggers = TriggerFilter(mission.hash_bytes, signing_key=signing_key,
                                        max_late_s=config.max_trigger_late_s)
         self._pacer = Pacer(1.0 / config.setpoint_rate_hz)
+        self._gate = ap.CommandGate()
         self.machine: MachineLike | None = None
         self.trigger: Trigger | None = None
         self._pending_trigger: MAVLinkMessage | None = None
@@ -165,6 +172,7 @@ class Agent:
         self._result: AgentResult | None = None
         self._final: Assigned | Failed | None = None
         self._wake = asyncio.Event()
+        self._wake_on_tick = True  # False while the supervisor waits on nothing the clock moves
         self._stop = asyncio.Event()
         self._last_heard_wall_s: float | None = None
         self._last_fix_wall_s: float | None = None
@@ -241,6 +249,8 @@ class Agent:
         events = self.view.feed(message)
         if self.view.is_from_autopilot(message):
             self._last_heard_wall_s = _wall_s()
+            if self._link_lost:
+                self._wake.set()  # the watchdog reports the link back at once
             if message.get_type() == "GLOBAL_POSITION_INT":
                 self._last_fix_wall_s = self._last_heard_wall_s
         for event in events:
@@ -282,7 +292,8 @@ class Agent:
         self._wake.set()
 
     def _tick(self, now_s: float) -> None:
-        self._wake.set()
+        if self._wake_on_tick:
+            self._wake.set()
         machine = self.machine
         if self._pending_trigger is not None:
             message, self._pending_trigger = self._pending_trigger, None
@@ -321,6 +332,7 @@ class Agent:
     def _command(self, now_s: float) -> None:
         profile = self.view.profile
         if profile is None or not self._commanding():
+            self._gate.reset()  # whoever commands next starts from a full command
             return
         setpoint = self._setpoint or ap.hold_setpoint(profile, now_s)
         heading_rad = self.view.heading_rad
@@ -329,7 +341,8 @@ class Agent:
             return
         for message in ap.setpoint_messages(profile, self.view.system_id, setpoint, time_boot_ms=boot_ms,
                                             heading_rad=heading_rad, climb_m_s=self._climb_m_s()):
-            self.conn.send(message)
+            if self._gate.admit(message, now_s):
+                self.conn.send(message)
         self.setpoints_sent += 1
 
     def _climb_m_s(self) -> float:
@@ -368,14 +381,20 @@ class Agent:
         if self.radar is None:
             return
         try:
-            async for scan in self.radar:
-                if self.machine is not None:
-                    try:
-                        self.machine.observe(scan)
-                    except Exception:
-                        self.log.exception("the machine refused a radar scan; carrying on")
+            if isinstance(self.radar, MavlinkRadar):
+                await self.radar.run(self._on_scan)
+            else:
+                async for scan in self.radar:
+                    self._on_scan(scan)
         except LinkError as exc:
             self.log.error("radar link closed: %s", exc)
+
+    def _on_scan(self, scan: Contacts) -> None:
+        if self.machine is not None:
+            try:
+                self.machine.observe(scan)
+            except Exception:
+                self.log.exception("the machine refused a radar scan; carrying on")
 
     # -- heartbeat and streams -----------------------------------------------------------
 
@@ -394,17 +413,25 @@ class Agent:
         target = self.view.system_id
         if target is None:
             return
-        rates_hz = {
-            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.config.telemetry_rate_hz,
-            mavlink.MAVLINK_MSG_ID_ATTITUDE: 4.0,
-            mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 2.0,
-            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
-            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-        }
-        for msg_id, rate_hz in rates_hz.items():
+        for msg_id, rate_hz in self._stream_rates_hz().items():
             self.conn.send(mavlink.MAVLink_command_long_message(
                 target, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                 float(msg_id), 1e6 / rate_hz, 0, 0, 0, 0, 0))
+
+    def _stream_rates_hz(self) -> dict[int, float]:
+        """Only what the view reads, at the rate it needs: each frame costs a wake and a decode.
+
+        Position drives the ticks (one per setpoint); ATTITUDE only stands in for an unknown
+        ``hdg``; GPS_RAW_INT withholds a degraded fix within half a second; SYSTEM_TIME feeds a
+        smoothed offset between two clocks that do not drift apart in a second.
+        """
+        return {
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self.config.position_rate_hz,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: 2.0,
+            mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+            mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
+            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+        }
 
     # -- supervisor ------------------------------------------------------------------------
 
@@ -435,7 +462,8 @@ class Agent:
             self._emit("failed", reason=str(exc))
             return await self._hand_back(AgentResult("failed", reason=str(exc)))
         stopped = not await self._until(
-            lambda: self.config.exit_when_done and self.machine is not None and self.machine.done
+            lambda: self.config.exit_when_done and self.machine is not None and self.machine.done,
+            on_tick=False,
         )
         final = self._final
         if isinstance(final, Assigned):
@@ -446,22 +474,29 @@ class Agent:
             result = AgentResult("stopped" if stopped else "released", reason="stopped before an outcome")
         return await self._hand_back(result)
 
-    async def _until(self, condition: Callable[[], bool]) -> bool:
+    async def _until(self, condition: Callable[[], bool], *, on_tick: bool = True) -> bool:
         """Wait for ``condition`` (re-checked on every wake); False if stopped first.
 
         Also the link watchdog: no autopilot message for ``link_timeout_wall_s`` is reported
         once as ``link_lost`` (commanding has already stopped: ticks need telemetry).
+        ``on_tick=False`` is for a condition the clock alone cannot make true (the flight's
+        end, set off by its own wake): then only events and a 2 Hz wall timer wake it, not
+        every control tick.
         """
-        while not condition():
-            if self._stop.is_set():
-                return False
-            self._wake.clear()
-            try:
-                await asyncio.wait_for(self._wake.wait(), 0.5)
-            except TimeoutError:
-                pass
-            self._watch_link()
-        return True
+        self._wake_on_tick = on_tick
+        try:
+            while not condition():
+                if self._stop.is_set():
+                    return False
+                self._wake.clear()
+                try:
+                    await asyncio.wait_for(self._wake.wait(), 0.5)
+                except TimeoutError:
+                    pass
+                self._watch_link()
+            return True
+        finally:
+            self._wake_on_tick = True
 
     def _watch_link(self) -> None:
         heard = self._last_heard_wall_s
@@ -471,6 +506,7 @@ class Agent:
         if silent and not self._link_lost:
             self._link_lost = True
             self._pacer.reset()
+            self._gate.reset()
             self.log.error("autopilot link lost: no message for %.1f s", self.config.link_timeout_wall_s)
             self._emit("link_lost")
         elif not silent and self._link_lost:

@@ -1,11 +1,13 @@
-"""Agent CPU per aircraft: 20 Hz telemetry, 20 Hz setpoints, 20 Hz radar scans of 32 contacts.
+"""Agent CPU per aircraft, as in the SITL demo: a 20 Hz autopilot, 10 Hz setpoints, 10 Hz radar.
 
 Runs one agent against the scripted autopilot over memory links as fast as the CPU allows
-and reports CPU seconds per simulated second, split into the shell (decode, time map, view,
-encode) and the machine (observe + step). The scripted autopilot's own cost is measured and
-left out. ``--machine scripted`` swaps in the scripted stand-in (the shell alone).
+and reports CPU milliseconds per simulated second, split into the shell (decode, time map,
+view, encode) and the machine (observe + step). The scripted autopilot streams position at
+the rate the agent asks for, as ArduPilot does; its own cost is measured and left out.
+``--machine scripted`` swaps in the scripted stand-in (the shell alone).
 
     python benchmarks/bench_agent.py [--seconds 120] [--machine real|scripted]
+                                     [--profile arduplane|arducopter] [--setpoint-rate 10]
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ata_companion.agent import AgentConfig  # noqa: E402
+from ata_companion.link.autopilot import ARDUCOPTER, ARDUPLANE  # noqa: E402
 from ata_companion.link.testing import AgentHarness, ScriptedMachine  # noqa: E402
 from ata_companion.mission import load_mission  # noqa: E402
 
-RATE_HZ = 20.0
+TICK_HZ = 20.0  # the simulator's step, as ``ata-companion --sitl`` runs it
+RADAR_HZ = 10.0
 CONTACTS = 32
 
 
@@ -86,7 +90,13 @@ class Timed:
         return out
 
 
-async def bench(seconds: float, machine_kind: str) -> dict[str, float]:
+def position_rate_hz(config: AgentConfig) -> float:
+    """What the agent asks of the autopilot (older configs name it ``telemetry_rate_hz``)."""
+    rate = getattr(config, "position_rate_hz", None)
+    return float(rate if rate is not None else config.telemetry_rate_hz)
+
+
+async def bench(seconds: float, machine_kind: str, profile_name: str, setpoint_rate_hz: float) -> dict[str, float]:
     mission = load_mission(ROOT / "mission_configs" / "copter_square.yaml")
     timed: list[Timed] = []
 
@@ -100,9 +110,10 @@ async def bench(seconds: float, machine_kind: str) -> dict[str, float]:
         timed.append(Timed(inner))
         return timed[-1]
 
-    config = AgentConfig(setpoint_rate_hz=RATE_HZ, telemetry_rate_hz=RATE_HZ)
-    h = AgentHarness(mission, config=config, machine_factory=factory, telemetry_rate_hz=RATE_HZ,
-                     x_m=-50.0, y_m=20.0, speed_m_s=5.0)
+    config = AgentConfig(setpoint_rate_hz=setpoint_rate_hz)
+    profile = ARDUPLANE if profile_name == "arduplane" else ARDUCOPTER
+    h = AgentHarness(mission, config=config, machine_factory=factory, profile=profile,
+                     telemetry_rate_hz=position_rate_hz(config), x_m=-50.0, y_m=20.0, speed_m_s=5.0)
     rng = random.Random(1)
     contacts = [(rng.uniform(-50, 50), rng.uniform(-50, 50)) for _ in range(CONTACTS)]
     shell = Meter()
@@ -118,7 +129,8 @@ async def bench(seconds: float, machine_kind: str) -> dict[str, float]:
     h.send_trigger(0.5)
     await h.until(lambda: "engaged" in h.events.names())
 
-    dt_s = 1.0 / RATE_HZ
+    dt_s = 1.0 / TICK_HZ
+    scan_every = round(TICK_HZ / RADAR_HZ)
     steps = round(seconds / dt_s)
     fake_cpu = 0.0
     scan_frames: list[bytes] = []
@@ -129,18 +141,24 @@ async def bench(seconds: float, machine_kind: str) -> dict[str, float]:
     for i in range(steps):
         t = time.process_time()
         h.ap.advance(dt_s)
-        jitter = [(x + 0.3 * math.sin(i * 0.1), y) for x, y in contacts]
-        scan_frames.append(h.ap.obstacle_scan(jitter))
-        h.radar_ap.send(scan_frames[-1])
+        if i % scan_every == 0:
+            jitter = [(x + 0.3 * math.sin(i * 0.1), y) for x, y in contacts]
+            scan_frames.append(h.ap.obstacle_scan(jitter))
+            h.radar_ap.send(scan_frames[-1])
         fake_cpu += time.process_time() - t
         await h.settle()
     total_cpu = time.process_time() - t_total
     wall = time.perf_counter() - wall
     sent = h.agent.setpoints_sent
+    frames_out = h.link_agent.sent
     await h.finish()
     machine = timed[0]
     agent_cpu = shell.cpu_s + machine.scan_cpu_s  # the handlers include the tick's machine calls
+    received = h.agent.conn.received
     return {
+        "frames_in_per_sim_s": received / seconds,
+        "frames_out_per_sim_s": frames_out / seconds,
+        "position_hz": position_rate_hz(config),
         "loop_cpu_per_sim_s": (total_cpu - fake_cpu - agent_cpu) / seconds,
         "sim_s": seconds,
         "wall_s": wall,
@@ -158,9 +176,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=120.0, help="simulated seconds (default 120)")
     parser.add_argument("--machine", choices=("real", "scripted"), default="real")
+    parser.add_argument("--profile", choices=("arduplane", "arducopter"), default="arduplane")
+    parser.add_argument("--setpoint-rate", type=float, default=10.0, help="Hz (default 10)")
     args = parser.parse_args()
-    result = asyncio.run(bench(args.seconds, args.machine))
-    print(f"agent at {RATE_HZ:.0f} Hz with {CONTACTS} contacts, {args.machine} machine, "
+    result = asyncio.run(bench(args.seconds, args.machine, args.profile, args.setpoint_rate))
+    print(f"{args.profile} agent, {args.setpoint_rate:g} Hz setpoints, position asked at {result['position_hz']:g} Hz, "
+          f"{RADAR_HZ:g} Hz radar of {CONTACTS} contacts, {args.machine} machine, "
           f"{result['sim_s']:.0f} s simulated in {result['wall_s']:.1f} s wall (phase at end: {result['phase']})")
     print(f"  agent CPU per aircraft : {100 * result['agent_cpu_per_sim_s']:.1f} % of one core "
           f"({1e3 * result['agent_cpu_per_sim_s']:.1f} ms per simulated second)")
@@ -169,6 +190,8 @@ def main() -> None:
           f"({result['machine_step_us']:.0f} us per call)")
     print(f"  event loop and harness, not counted above : {1e3 * result['loop_cpu_per_sim_s']:.1f} ms/s")
     print(f"  setpoints sent         : {result['setpoints_per_sim_s']:.1f} per simulated second")
+    print(f"  autopilot link frames  : {result['frames_in_per_sim_s']:.1f} in, "
+          f"{result['frames_out_per_sim_s']:.1f} out per simulated second")
     print(f"  radar datagram         : {result['scan_bytes']} bytes per scan")
     print(f"  max speed-up one core could carry : {1 / result['agent_cpu_per_sim_s']:.0f}x per aircraft")
 

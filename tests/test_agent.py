@@ -404,3 +404,49 @@ def test_failed_allocation_is_the_final_event(mission):
     assert result.outcome == "failed" and result.exit_code == 1
     failed = h.events.of("failed")
     assert failed[-1]["reason"] == "no admissible curve"
+
+
+def test_position_is_asked_at_the_setpoint_rate_and_time_at_1_hz(mission):
+    """Decoding is most of the agent's CPU: one fix per control tick, nothing nobody reads."""
+    async def go():
+        h = AgentHarness(mission, config=AgentConfig(setpoint_rate_hz=10.0), streams_until_asked=True)
+        h.start()
+        await h.fly(1.0)
+        await h.finish()
+        return h
+
+    h = run(go())
+    asked = {int(m.param1): 1e6 / m.param2 for m in h.ap.commands if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL}
+    assert asked[mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT] == pytest.approx(10.0)
+    assert asked[mavlink.MAVLINK_MSG_ID_SYSTEM_TIME] == pytest.approx(1.0)
+    assert set(asked) == {mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE,
+                          mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                          mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE}
+
+
+def test_arduplane_commands_repeat_only_on_change_or_as_keepalive(mission):
+    """A steady setpoint is re-sent once per second of autopilot time, far inside GUID_TIMEOUT."""
+    class Steady(ScriptedMachine):
+        def step(self, now_s):
+            return [o if o.__class__.__name__ != "Setpoint" else o.__class__(now_s, 5.0, 0.0)
+                    for o in super().step(now_s)]
+
+    async def go():
+        h = AgentHarness(mission, profile=ARDUPLANE, speed_m_s=5.0, machine_factory=Steady)
+        h.start()
+        await h.fly(1.0)
+        h.send_trigger(1.0)
+        await h.until(lambda: "engaged" in h.events.names())
+        start = len(h.ap.setpoints)
+        await h.fly(10.0)
+        sent = h.ap.setpoints[start:]
+        await h.finish()
+        return h, sent
+
+    h, sent = run(go())
+    for command in (mavlink.MAV_CMD_GUIDED_CHANGE_SPEED, mavlink.MAV_CMD_GUIDED_CHANGE_HEADING):
+        times_ms = [ms for ms, m in sent if m.command == command]
+        assert 9 <= len(times_ms) <= 12  # not 100: the value holds, so once a second
+        gaps_ms = [b - a for a, b in zip(times_ms, times_ms[1:], strict=False)]
+        assert max(gaps_ms) <= 1000 * ARDUPLANE.setpoint_timeout_s / 2
+    assert h.agent.setpoints_sent >= 95  # every tick still commanded what it had to

@@ -74,3 +74,34 @@ def test_arduplane_setpoint_is_speed_and_heading_commands():
 def test_hold_setpoint():
     assert ap.hold_setpoint(ap.ARDUCOPTER, 1.0) == Setpoint(1.0, 0.0, 0.0)
     assert ap.hold_setpoint(ap.ARDUPLANE, 1.0) is None
+
+
+def _plane_commands(speed_m_s, yaw_rate_rad_s, heading_rad=0.0):
+    return ap.setpoint_messages(ap.ARDUPLANE, 2, Setpoint(0.0, speed_m_s, yaw_rate_rad_s), time_boot_ms=0,
+                                heading_rad=heading_rad)
+
+
+def test_command_gate_sends_plane_commands_on_change_or_keepalive():
+    gate = ap.CommandGate(keepalive_s=1.0)
+    assert [gate.admit(m, 0.0) for m in _plane_commands(20.0, 0.0)] == [True, True]
+    assert [gate.admit(m, 0.1) for m in _plane_commands(20.1, 0.0, math.radians(0.3))] == [False, False]
+    assert [gate.admit(m, 0.2) for m in _plane_commands(20.3, 0.0, math.radians(0.6))] == [True, True]
+    assert [gate.admit(m, 0.3) for m in _plane_commands(20.3, 0.1, math.radians(0.6) - 0.2)] == [False, True]
+    assert [gate.admit(m, 1.25) for m in _plane_commands(20.3, 0.1, math.radians(0.6) - 0.2)] == [True, False]
+    assert [gate.admit(m, 1.3) for m in _plane_commands(20.3, 0.1, math.radians(0.6) - 0.2)] == [False, True]
+    gate.reset()
+    assert [gate.admit(m, 1.4) for m in _plane_commands(20.3, 0.1, math.radians(0.6) - 0.2)] == [True, True]
+
+
+def test_command_gate_compares_headings_around_the_circle():
+    gate = ap.CommandGate()
+    near_north = [m for m in _plane_commands(20.0, 0.0, math.radians(90.2)) if m.command == 43002]
+    other_side = [m for m in _plane_commands(20.0, 0.0, math.radians(89.9)) if m.command == 43002]
+    assert gate.admit(near_north[0], 0.0)  # compass 359.8 deg
+    assert not gate.admit(other_side[0], 0.1)  # compass 0.1 deg: 0.3 deg away, not 359.7
+
+
+def test_command_gate_passes_every_multicopter_setpoint():
+    gate = ap.CommandGate()
+    message = ap.setpoint_messages(ap.ARDUCOPTER, 2, Setpoint(0.0, 1.0, 0.0), time_boot_ms=0, heading_rad=0.0)[0]
+    assert all(gate.admit(message, 0.01 * i) for i in range(5))

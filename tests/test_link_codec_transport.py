@@ -108,3 +108,31 @@ def test_open_transport_reports_a_busy_port():
         first.close()
 
     asyncio.run(go())
+
+
+def test_udp_deliver_to_hands_over_queued_then_live_datagrams_in_order():
+    async def go():
+        server = await UdpTransport.listen("127.0.0.1", 0)
+        host, port = server.local_address
+        client = await open_transport(f"udpout:{host}:{port}")
+        client.send(b"queued")
+        while server.pending() == 0:
+            await asyncio.sleep(0.01)
+        got: list[bytes] = []
+        server.deliver_to(got.append)
+        assert got == [b"queued"]
+        client.send(b"live")
+        for _ in range(200):
+            if len(got) == 2:
+                break
+            await asyncio.sleep(0.01)
+        assert got == [b"queued", b"live"] and server.pending() == 0
+        server.deliver_to(None)  # back to the queue
+        client.send(b"queued again")
+        assert await asyncio.wait_for(server.recv(), 2.0) == b"queued again"
+        server.close()
+        with pytest.raises(LinkError):
+            await server.recv()
+        client.close()
+
+    asyncio.run(go())

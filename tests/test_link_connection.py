@@ -129,3 +129,37 @@ def test_handler_errors_and_unknown_messages_do_not_stop_the_reader(caplog):
     assert handled == ["HEARTBEAT", "HEARTBEAT"]
     assert sum("not in the dialect" in r.message for r in caplog.records) == 1
     assert sum("handling HEARTBEAT failed" in r.message for r in caplog.records) == 1
+
+
+def test_over_udp_messages_are_handled_in_the_datagram_callback_and_survive_errors(caplog):
+    from ata_companion.link.transport import UdpTransport
+
+    async def go():
+        near = await UdpTransport.listen("127.0.0.1", 0)
+        far = await UdpTransport.connect(*near.local_address)
+        conn = MavConnection(near, Codec(1, 191), LOG)
+        handled = []
+
+        def handler(message):
+            handled.append(message.get_type())
+            raise RuntimeError("boom")
+
+        task = asyncio.create_task(conn.run(handler))
+        codec = Codec(1, 1)
+        for data in (b"\xfd garbage", codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3))) * 2:
+            far.send(data)
+        for _ in range(500):
+            if len(handled) == 2:
+                break
+            await asyncio.sleep(0.01)
+        assert near.pending() == 0  # nothing went through the queue
+        near.close()
+        with pytest.raises(LinkError):
+            await task
+        far.close()
+        return handled, conn.codec.bad_frames
+
+    with caplog.at_level(logging.INFO, logger="test.connection"):
+        handled, bad_frames = asyncio.run(asyncio.wait_for(go(), 10))
+    assert handled == ["HEARTBEAT", "HEARTBEAT"] and bad_frames >= 2
+    assert sum("handling HEARTBEAT failed" in r.message for r in caplog.records) == 1

@@ -52,3 +52,19 @@ def test_heading_falls_back_to_yaw_then_course():
 def test_body_velocity_signs():
     body = translate.body_velocity(5.0, 0.2, climb_m_s=0.5)
     assert (body.vx_m_s, body.vy_m_s, body.vz_m_s, body.yaw_rate_ned_rad_s) == (5.0, 0.0, -0.5, -0.2)
+
+
+def test_local_frame_agrees_with_pymap3d_within_a_millimetre_over_20_km():
+    """The per-fix ENU conversion is plain math on a precomputed origin; pymap3d is the reference."""
+    import random
+
+    import pymap3d
+
+    rng = random.Random(3)
+    for frame in (FRAME, translate.LocalFrame(36.8, -121.9, 0.0), translate.LocalFrame(-70.0, 170.0, 2500.0)):
+        for _ in range(500):
+            east, north, up = rng.uniform(-20e3, 20e3), rng.uniform(-20e3, 20e3), rng.uniform(-50.0, 1500.0)
+            lat, lon, alt = pymap3d.enu2geodetic(east, north, up, frame.lat_deg, frame.lon_deg, frame.alt_m)
+            expected = pymap3d.geodetic2enu(lat, lon, alt, frame.lat_deg, frame.lon_deg, frame.alt_m)
+            got = frame.to_enu_m(float(lat), float(lon), float(alt))
+            assert max(abs(g - float(e)) for g, e in zip(got, expected, strict=True)) < 1e-3

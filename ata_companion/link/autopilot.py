@@ -30,6 +30,7 @@ __all__ = [
     "ARDUPLANE",
     "PX4_MULTICOPTER",
     "AutopilotProfile",
+    "CommandGate",
     "detect_profile",
     "setpoint_messages",
 ]
@@ -44,6 +45,12 @@ CUSTOM_MODE_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 PLANE_HEADING_LOOKAHEAD_S = 2.0
 #: The smallest lateral acceleration allowed to ArduPlane, so it still corrects small errors.
 PLANE_MIN_LATERAL_ACCEL_M_S2 = 0.5
+#: ArduPlane keeps a GUIDED speed/heading until told otherwise or GUID_TIMEOUT (3 s) passes, so
+#: a command is repeated only when its value moved this much, or after the keep-alive period.
+PLANE_SPEED_RESEND_M_S = 0.2
+PLANE_HEADING_RESEND_DEG = 0.5
+PLANE_LATERAL_ACCEL_RESEND_M_S2 = 0.1
+PLANE_KEEPALIVE_S = 1.0
 
 _COPTER_MODES = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
                  9: "LAND", 16: "POSHOLD", 17: "BRAKE", 20: "GUIDED_NOGPS", 21: "SMART_RTL"}
@@ -185,6 +192,50 @@ def setpoint_messages(
                          lateral_accel_m_s2),
         ]
     raise ValueError(f"unknown setpoint kind {profile.setpoint_kind!r}")
+
+
+class CommandGate:
+    """Drops ArduPlane speed/heading commands that would repeat what the autopilot already has.
+
+    Each COMMAND_INT costs a frame out and a COMMAND_ACK in on a busy link, ten times a second;
+    the autopilot holds the last value anyway. A command goes out when its value changed by a
+    tolerance (headings compared around the circle) or ``keepalive_s`` of autopilot time has
+    passed since it last went out, far inside GUID_TIMEOUT. Any other message passes.
+    ``reset()`` (commanding stopped or resumed) makes the next command of each kind go out.
+    """
+
+    def __init__(self, keepalive_s: float = PLANE_KEEPALIVE_S) -> None:
+        self.keepalive_s = keepalive_s
+        self._sent: dict[int, tuple[float, float, float]] = {}  # command -> (param2, param3, t_s)
+
+    def reset(self) -> None:
+        self._sent.clear()
+
+    def admit(self, message: MAVLinkMessage, now_s: float) -> bool:
+        """True if ``message`` should be sent now (and remembered as sent)."""
+        command = getattr(message, "command", None)
+        if message.get_type() != "COMMAND_INT" or command not in _RESEND_TOLERANCES:
+            return True
+        last = self._sent.get(command)
+        if last is None or now_s - last[2] >= self.keepalive_s or self._moved(command, message, last):
+            self._sent[command] = (message.param2, message.param3, now_s)
+            return True
+        return False
+
+    @staticmethod
+    def _moved(command: int, message: MAVLinkMessage, last: tuple[float, float, float]) -> bool:
+        value_tolerance, param3_tolerance = _RESEND_TOLERANCES[command]
+        change = message.param2 - last[0]
+        if command == mavlink.MAV_CMD_GUIDED_CHANGE_HEADING:
+            change = math.remainder(change, 360.0)
+        return abs(change) > value_tolerance or abs(message.param3 - last[1]) > param3_tolerance
+
+
+#: command -> (tolerance on param2, tolerance on param3) for ``CommandGate``.
+_RESEND_TOLERANCES = {
+    mavlink.MAV_CMD_GUIDED_CHANGE_SPEED: (PLANE_SPEED_RESEND_M_S, 0.0),
+    mavlink.MAV_CMD_GUIDED_CHANGE_HEADING: (PLANE_HEADING_RESEND_DEG, PLANE_LATERAL_ACCEL_RESEND_M_S2),
+}
 
 
 def hold_setpoint(profile: AutopilotProfile, t_s: float) -> Setpoint | None:

@@ -42,12 +42,36 @@ class MavConnection:
         self.transport.send(self.codec.encode(message))
 
     async def run(self, handler: Callable[[MAVLinkMessage], None]) -> None:
-        """Read until the transport closes (then raise ``LinkError``)."""
-        while True:
-            data = await self.transport.recv()
-            for message in self.codec.decode(data, datagram=self.transport.datagrams):
-                self.received += 1
-                self._dispatch(message, handler)
+        """Read until the transport closes (then raise ``LinkError``).
+
+        A transport that can call back per datagram (UDP: ``deliver_to``) is handled inside
+        its callback, sparing a queue and a task switch per datagram; this coroutine then
+        only waits for the close.
+        """
+        deliver_to = getattr(self.transport, "deliver_to", None)
+        if deliver_to is None:
+            while True:
+                self._receive(await self.transport.recv(), handler)
+        deliver_to(lambda data: self._receive_safely(data, handler))
+        try:
+            while True:
+                await self.transport.recv()
+        finally:
+            deliver_to(None)
+
+    def _receive(self, data: bytes, handler: Callable[[MAVLinkMessage], None]) -> None:
+        for message in self.codec.decode(data, datagram=self.transport.datagrams):
+            self.received += 1
+            self._dispatch(message, handler)
+
+    def _receive_safely(self, data: bytes, handler: Callable[[MAVLinkMessage], None]) -> None:
+        """``_receive`` in a transport callback, where an escaping error would close the socket."""
+        try:
+            self._receive(data, handler)
+        except Exception:
+            if "receive" not in self._logged_handler_errors:
+                self._logged_handler_errors.add("receive")
+                self._log.exception("receiving a datagram failed (logged once); carrying on")
 
     def _dispatch(self, message: MAVLinkMessage, handler: Callable[[MAVLinkMessage], None]) -> None:
         kind = message.get_type()

@@ -97,6 +97,8 @@ class MavlinkRadar:
     ) -> None:
         self._transport = transport
         self._codec = Codec()
+        self._log = log
+        self._callback_failed = False
         self.assembler = ScanAssembler(time_map, system_id, log)
 
     @property
@@ -109,6 +111,34 @@ class MavlinkRadar:
             messages = self._codec.decode(data, datagram=self._transport.datagrams)
             for scan in self.assembler.feed(messages):
                 yield scan
+
+    async def run(self, on_scan: Callable[[Contacts], None]) -> None:
+        """Hand every scan to ``on_scan`` until the transport closes (then ``LinkError``).
+
+        Over UDP the scans are assembled inside the transport's datagram callback: ten scans
+        a second through a queue and a task wake cost more than the scans themselves.
+        """
+        deliver_to = getattr(self._transport, "deliver_to", None)
+        if deliver_to is None:
+            async for scan in self:
+                on_scan(scan)
+            return
+        deliver_to(lambda data: self._receive_safely(data, on_scan))
+        try:
+            while True:
+                await self._transport.recv()
+        finally:
+            deliver_to(None)
+
+    def _receive_safely(self, data: bytes, on_scan: Callable[[Contacts], None]) -> None:
+        """One datagram's scans; in a transport callback an escaping error would close the socket."""
+        try:
+            for scan in self.assembler.feed(self._codec.decode(data, datagram=self._transport.datagrams)):
+                on_scan(scan)
+        except Exception:
+            if not self._callback_failed:
+                self._callback_failed = True
+                self._log.exception("receiving a radar datagram failed (logged once); carrying on")
 
     def close(self) -> None:
         self._transport.close()

@@ -90,6 +90,7 @@ class AutopilotView:
         self._yaw_ned_rad: float | None = None
         self._position: MAVLinkMessage | None = None
         self._position_t_s: float | None = None
+        self._converted: tuple[tuple[object, float, float | None], OwnState | None] | None = None
         self.heartbeats = 0
 
     def is_from_autopilot(self, message: MAVLinkMessage) -> bool:
@@ -193,4 +194,15 @@ class AutopilotView:
         t_s = self.time.to_gps_s(int(message.time_boot_ms))
         if t_s is None or now_s - t_s > max_age_s:
             return None
-        return translate.own_state_from_global_position(message, t_s, self._frame, self._yaw_ned_rad)
+        return self._convert(message, t_s)
+
+    def _convert(self, message: MAVLinkMessage, t_s: float) -> OwnState | None:
+        """The fix in the mission frame, converted once: each tick asks for it twice (the
+        machine's fix, then the heading its setpoint is built on)."""
+        key = (message, t_s, self._yaw_ned_rad)
+        cached = self._converted
+        if cached is not None and cached[0][0] is message and cached[0][1:] == key[1:]:
+            return cached[1]
+        state = translate.own_state_from_global_position(message, t_s, self._frame, self._yaw_ned_rad)
+        self._converted = (key, state)
+        return state

@@ -9,7 +9,7 @@ here, so a sign error has exactly one place to hide.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import pymap3d
 
@@ -30,23 +30,58 @@ __all__ = [
 UNKNOWN_HEADING_CDEG = 65535
 #: Below this ground speed the velocity vector says nothing about the heading.
 MIN_SPEED_FOR_COURSE_M_S = 0.5
+#: WGS84 semi-major axis and first eccentricity squared (pymap3d's default ellipsoid).
+WGS84_A_M = 6_378_137.0
+WGS84_E2 = 6.694379990141316996137e-3
 
 
 @dataclass(frozen=True, slots=True)
 class LocalFrame:
-    """The mission's local ENU plane, tangent at its origin (WGS84 via pymap3d)."""
+    """The mission's local ENU plane, tangent at its origin (WGS84).
+
+    Every fix is converted, so the forward direction is plain ``math`` on the origin's ECEF
+    position and rotation, computed once: the same exact transform pymap3d does, without its
+    per-call array handling (tests hold the two to agree within a millimetre). The inverse,
+    used only by test autopilots, stays pymap3d's.
+    """
 
     lat_deg: float
     lon_deg: float
     alt_m: float
+    _origin_ecef_m: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    _rotation: tuple[float, float, float, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        lat_rad, lon_rad = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        object.__setattr__(self, "_origin_ecef_m", _ecef_m(lat_rad, lon_rad, self.alt_m))
+        rotation = (math.sin(lat_rad), math.cos(lat_rad), math.sin(lon_rad), math.cos(lon_rad))
+        object.__setattr__(self, "_rotation", rotation)
 
     def to_enu_m(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
-        e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m)
-        return float(e), float(n), float(u)
+        x_m, y_m, z_m = _ecef_m(math.radians(lat_deg), math.radians(lon_deg), alt_m)
+        ox_m, oy_m, oz_m = self._origin_ecef_m
+        dx_m, dy_m, dz_m = x_m - ox_m, y_m - oy_m, z_m - oz_m
+        sin_lat, cos_lat, sin_lon, cos_lon = self._rotation
+        east_m = -sin_lon * dx_m + cos_lon * dy_m
+        t_m = cos_lon * dx_m + sin_lon * dy_m
+        north_m = -sin_lat * t_m + cos_lat * dz_m
+        up_m = cos_lat * t_m + sin_lat * dz_m
+        return east_m, north_m, up_m
 
     def to_geodetic(self, x_m: float, y_m: float, up_m: float) -> tuple[float, float, float]:
         lat, lon, alt = pymap3d.enu2geodetic(x_m, y_m, up_m, self.lat_deg, self.lon_deg, self.alt_m)
         return float(lat), float(lon), float(alt)
+
+
+def _ecef_m(lat_rad: float, lon_rad: float, alt_m: float) -> tuple[float, float, float]:
+    """Geodetic (WGS84) -> earth-centred, earth-fixed metres."""
+    sin_lat, cos_lat = math.sin(lat_rad), math.cos(lat_rad)
+    normal_m = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat)
+    return (
+        (normal_m + alt_m) * cos_lat * math.cos(lon_rad),
+        (normal_m + alt_m) * cos_lat * math.sin(lon_rad),
+        (normal_m * (1.0 - WGS84_E2) + alt_m) * sin_lat,
+    )
 
 
 def enu_heading_from_compass_rad(compass_rad: float) -> float:

@@ -191,6 +191,7 @@ class UdpTransport(asyncio.DatagramProtocol):
         self._transport: asyncio.DatagramTransport | None = None
         self._remote = remote
         self._fixed_remote = remote is not None
+        self._sink: Callable[[bytes], None] | None = None
         self.dropped_sends = 0
 
     @classmethod
@@ -220,7 +221,24 @@ class UdpTransport(asyncio.DatagramProtocol):
     def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
         if not self._fixed_remote:
             self._remote = addr[:2]
-        self._inbox.put(data)
+        if self._sink is not None:
+            self._sink(data)
+        else:
+            self._inbox.put(data)
+
+    def deliver_to(self, sink: Callable[[bytes], None] | None) -> None:
+        """Hand each datagram to ``sink`` as it arrives instead of queueing it for ``recv``.
+
+        A queued datagram costs a queue round trip and a wake of the reading task, which at
+        tens of datagrams per simulated second is a large part of an agent's CPU. Datagrams
+        already queued go to ``sink`` first, in order; ``recv`` then only reports the close.
+        ``None`` goes back to queueing.
+        """
+        self._sink = sink
+        if sink is None:
+            return
+        while (data := self._inbox.get_nowait()) is not None:
+            sink(data)
 
     def error_received(self, exc: Exception) -> None:
         # ICMP port unreachable while the peer is not up yet: keep the link, keep trying.
