@@ -80,6 +80,29 @@ def _velocity_body(target: int, forward: float, right: float, yaw_rate_rad_s: fl
     )
 
 
+def _timeout_acts_at(sitl: SitlThread, acted: Callable[[dict], bool], timeout_s: float, slack_s: float = 0.1) -> dict:
+    """Poll the true state until ``acted``; check it never acted early nor missed its time.
+
+    Polls land late on a loaded machine, so a single observation can only bound the time from
+    below; every state seen before the timeout must not have acted, every one well after must.
+    """
+    observed: list[dict] = []
+
+    def done() -> bool:
+        observed.append(sitl.call(sitl.server.true_state, 1))
+        return acted(observed[-1])
+
+    _wait(done)
+    for state in observed:
+        quiet_s = state["t_s"] - state["last_setpoint_s"]
+        if quiet_s < timeout_s - 0.05:
+            assert not acted(state), f"acted after {quiet_s:.2f} s"
+        elif quiet_s > timeout_s + slack_s:
+            assert acted(state), f"not yet acted after {quiet_s:.2f} s"
+    assert observed[-1]["t_s"] - observed[-1]["last_setpoint_s"] >= timeout_s - 0.05
+    return observed[-1]
+
+
 def _wait(predicate: Callable[[], bool], timeout_s: float = 10.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -181,9 +204,7 @@ def test_arducopter_guided_arm_takeoff_fly_clamped_and_stop_after_3_s() -> None:
             gpi = c.recv("GLOBAL_POSITION_INT", cond=lambda m: math.hypot(m.vx, m.vy) > 900)
             assert math.hypot(gpi.vx, gpi.vy) == pytest.approx(1000, abs=15)
             # No more setpoints: ArduCopter stops after 3 s and stays in GUIDED.
-            _wait(lambda: sitl.call(sitl.server.true_state, 1)["speed_m_s"] == 0.0)
-            stopped = sitl.call(sitl.server.true_state, 1)
-            assert 2.95 <= stopped["t_s"] - stopped["last_setpoint_s"] <= 3.4
+            stopped = _timeout_acts_at(sitl, lambda state: state["speed_m_s"] == 0.0, 3.0)
             assert stopped["mode"] == "GUIDED"
         finally:
             c.close()
@@ -207,10 +228,8 @@ def test_px4_offboard_needs_a_setpoint_stream_and_falls_back_to_hold_after_1_s()
             assert hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
             c.send(_velocity_body(1, 3.0, 4.0, 0.0))
             _wait(lambda: sitl.call(sitl.server.true_state, 1)["speed_m_s"] > 0)
-            _wait(lambda: sitl.call(sitl.server.true_state, 1)["mode"] == "HOLD")
-            held = sitl.call(sitl.server.true_state, 1)
+            held = _timeout_acts_at(sitl, lambda state: state["mode"] == "HOLD", 1.0)
             assert held["speed_m_s"] == 0.0
-            assert 0.95 <= held["t_s"] - held["last_setpoint_s"] <= 1.3
             c.recv("HEARTBEAT", cond=lambda m: m.custom_mode == (4 << 16) | (3 << 24))
         finally:
             c.close()
@@ -236,9 +255,7 @@ def test_arduplane_ignores_velocity_follows_heading_and_loiters_on_timeout() -> 
             s = sitl.call(sitl.server.true_state, 1)
             assert s["speed_m_s"] == pytest.approx(25.0)
             assert abs(math.remainder(s["heading_rad"] - 0.0, 2 * math.pi)) < 0.05  # ENU east
-            _wait(lambda: sitl.call(sitl.server.true_state, 1)["yaw_rate_rad_s"] < -0.01)
-            loitering = sitl.call(sitl.server.true_state, 1)
-            assert 2.95 <= loitering["t_s"] - loitering["last_setpoint_s"] <= 3.4  # polled: a few ticks late
+            loitering = _timeout_acts_at(sitl, lambda state: state["yaw_rate_rad_s"] < -0.01, 3.0, slack_s=0.5)
             assert loitering["mode"] == "GUIDED" and loitering["speed_m_s"] >= PLANE.min_speed_m_s
         finally:
             c.close()
