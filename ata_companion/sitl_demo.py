@@ -49,13 +49,13 @@ __all__ = ["DemoOptions", "add_arguments", "run"]
 MAX_PORT = 65535
 PORT_SEARCH_START = 15400
 POLL_WALL_S = 0.05
-AGENT_SPEEDUP_BUDGET = 50.0
+AGENT_SPEEDUP_BUDGET = 70.0
 """Aircraft x speed-up one core carries while every agent keeps up with the simulator.
 
-Measured on the default run (32 ArduPlanes, tick 20 Hz, ``benchmarks/bench_sitl_demo.py``):
-an agent costs about 10 ms of CPU per simulated second, the simulator 1.6 ms and this
-process 0.3 ms per aircraft, so 12.5 ms per aircraft in all; 50 per core keeps the machine
-about 60 % busy. A saturated CPU is not just slower: the agents fall behind the simulator and
+Measured (ArduPlanes, tick 20 Hz, ``benchmarks/bench_sitl_demo.py``, ``bench_agent.py``): an
+agent costs about 6 ms of CPU per simulated second, the simulator 1.6 ms and this process
+0.3 ms per aircraft, so about 8 ms per aircraft in all; 70 per core keeps the machine about
+60 % busy. A saturated CPU is not just slower: the agents fall behind the simulator and
 fly on stale telemetry (32 planes asked for 5x on 2 cores all abstained; at 3x they allocate).
 """
 MAX_AUTO_SPEEDUP = 50.0
