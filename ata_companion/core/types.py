@@ -10,7 +10,7 @@ reads a clock, so the same machine runs under SITL speed-up, in a lockstep harne
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,11 +121,3 @@ class Pose:
     x_m: float
     y_m: float
     heading_rad: float
-
-
-@dataclass(frozen=True, slots=True)
-class Trace:
-    """Optional diagnostics the harnesses plot (gap errors per curve); never needed to fly."""
-
-    t_s: float
-    values: dict[str, float] = field(default_factory=dict)
