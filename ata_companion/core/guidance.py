@@ -94,6 +94,21 @@ def _kinematic_speed(own: OwnState, speed_m_s: float) -> float:
     return own.speed_m_s if own.speed_m_s > 0.0 else speed_m_s
 
 
+def _yaw_rate_along(
+    proj: Projection | PathProjection, own: OwnState, speed_m_s: float, limits: VehicleLimits, gains: TrackingGains
+) -> float:
+    """The vector-field law about a projection: the same for closed curves and Dubins paths."""
+    return vector_field_yaw_rate(
+        proj.cross_track_m,
+        proj.heading_rad,
+        proj.curvature_1_m,
+        own.heading_rad,
+        _kinematic_speed(own, speed_m_s),
+        limits,
+        gains,
+    )
+
+
 def track_curve(
     target: ClosedCurve | Projection,
     own: OwnState,
@@ -107,15 +122,7 @@ def track_curve(
     curve (the spacing law needs it anyway), to avoid projecting twice.
     """
     proj = target.project(own.x_m, own.y_m) if isinstance(target, ClosedCurve) else target
-    yaw = vector_field_yaw_rate(
-        proj.cross_track_m,
-        proj.heading_rad,
-        proj.curvature_1_m,
-        own.heading_rad,
-        _kinematic_speed(own, speed_m_s),
-        limits,
-        gains,
-    )
+    yaw = _yaw_rate_along(proj, own, speed_m_s, limits, gains)
     return clamp_setpoint(own.t_s, speed_m_s, yaw, limits)
 
 
@@ -230,15 +237,7 @@ def follow_path(
     """
     proj = project_on_path(path, own.x_m, own.y_m, progress_m)
     progress = max(progress_m, proj.s_m)
-    yaw = vector_field_yaw_rate(
-        proj.cross_track_m,
-        proj.heading_rad,
-        proj.curvature_1_m,
-        own.heading_rad,
-        _kinematic_speed(own, speed_m_s),
-        limits,
-        gains,
-    )
+    yaw = _yaw_rate_along(proj, own, speed_m_s, limits, gains)
     end = path.end
     along = (own.x_m - end.x_m) * math.cos(end.heading_rad) + (own.y_m - end.y_m) * math.sin(end.heading_rad)
     done = proj.s_m >= path.length_m - 1e-9 and along >= -1e-6
