@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 from shapely.geometry import LinearRing, Polygon
 from shapely.geometry.polygon import orient
 
@@ -28,10 +27,8 @@ from ata_companion.core.types import Pose
 DEFAULT_SPACING_M = 2.0
 DEFAULT_CURVATURE_WINDOW_M = 12.0
 
-# Nearest vertices examined per projected point. The closest point of the polyline lies on a
-# segment next to one of them, except for points almost equidistant from two distant parts
-# of the curve, where the answer found is at most ~spacing / 2 farther than the best.
-_PROJECT_NEIGHBOURS = 2
+_PROJECT_CHUNK = 2048
+"""Points projected per numpy pass over all segments (bounds the temporaries' size)."""
 
 _GRID_CELL_M = 5.0
 _GRID_REACH_M = 30.0
@@ -52,13 +49,6 @@ class Projection:
     heading_rad: float
     curvature_1_m: float
     distance_m: float
-
-
-def _segment_distance(x: float, y: float, row: tuple[float, float, float, float, float, float]) -> float:
-    ax, ay, dx, dy, inv_len2, _ = row
-    rx, ry = x - ax, y - ay
-    t = min(1.0, max(0.0, (rx * dx + ry * dy) * inv_len2))
-    return math.hypot(rx - t * dx, ry - t * dy)
 
 
 def _wrap_pi(angle_rad: float) -> float:
@@ -147,12 +137,11 @@ class ClosedCurve:
         "_seg_len2",
         "_seg_start",
         "_length",
-        "_seg_packed",
         "_mid_ext",
         "_heading_ext",
         "_slope_ext",
         "_integral_ext",
-        "_tree",
+        "_merged_array",
         "_mid_list",
         "_seg_start_list",
         "_seg_rows",
@@ -201,14 +190,13 @@ class ClosedCurve:
         self._seg_len2 = seg_len2
         self._seg_start = seg_start
         self._length = length
-        self._seg_packed = np.column_stack([xy, seg_vec, 1.0 / seg_len2])
-        self._tree = cKDTree(xy)
+        self._merged_array: np.ndarray | None = None
         # Python lists for the scalar paths: bisect on a list beats numpy's per-call overhead.
         self._mid_list = self._mid_ext.tolist()
         self._seg_start_list = seg_start.tolist()
         self._seg_rows: list[tuple[float, float, float, float, float, float]] | None = None
         self._grid: dict[tuple[int, int], tuple[int, ...]] | None = None
-        for arr in (xy, seg_vec, seg_len, seg_len2, seg_start, self._seg_packed, self._mid_ext, self._heading_ext, self._slope_ext, self._integral_ext):
+        for arr in (xy, seg_vec, seg_len, seg_len2, seg_start, self._mid_ext, self._heading_ext, self._slope_ext, self._integral_ext):
             arr.setflags(write=False)
 
     # -- construction -------------------------------------------------------------------
@@ -386,34 +374,40 @@ class ClosedCurve:
         return s, cross
 
     def _project_arrays(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact closest points by brute force over the merged segments, a chunk of points at a time.
+
+        Merged, the curve has a few hundred segments, so this is cheap for the vectorised
+        callers and for the scalar path's rare far-away points; ``argmin``'s first-wins
+        tie-break keeps it deterministic.
+        """
         xs = np.ravel(xs)
         ys = np.ravel(ys)
-        n = len(self._seg_len)
-        k = min(_PROJECT_NEIGHBOURS, n)
-        _, near = self._tree.query(np.column_stack([xs, ys]), k=k)
-        near = near.reshape(len(xs), k)
-        # Segments on both sides of each near vertex (index -1 wraps to the last segment).
-        cand = np.concatenate([near, near - 1], axis=1)
-        seg_data = self._seg_packed[cand]  # (m, c, 5): ax, ay, dx, dy, 1 / |d|^2
-        dx, dy = seg_data[..., 2], seg_data[..., 3]
-        rx = xs[:, None] - seg_data[..., 0]
-        ry = ys[:, None] - seg_data[..., 1]
-        t = (rx * dx + ry * dy) * seg_data[..., 4]
-        np.clip(t, 0.0, 1.0, out=t)
-        ox = rx - t * dx
-        oy = ry - t * dy
-        dist2 = ox * ox + oy * oy
-        # KD-tree answers are deterministic for a given tree and query, and so is argmin's
-        # first-wins tie-break.
-        col = np.argmin(dist2, axis=1)
-        rows = np.arange(len(xs))
-        seg = cand[rows, col] % n
-        s = self._seg_start[seg] + t[rows, col] * self._seg_len[seg]
-        s[s >= self._length] -= self._length
-        side = dx[rows, col] * oy[rows, col] - dy[rows, col] * ox[rows, col]
-        dist = np.sqrt(dist2[rows, col])
-        cross = np.where(side < 0.0, -dist, dist)
-        return s, cross, dist
+        rows = self._merged_packed()
+        ax, ay, dx, dy, inv_len2, s_start = (rows[:, j] for j in range(6))
+        seg_len = np.sqrt(dx * dx + dy * dy)
+        s_out = np.empty(len(xs))
+        cross_out = np.empty(len(xs))
+        dist_out = np.empty(len(xs))
+        for lo in range(0, len(xs), _PROJECT_CHUNK):
+            px = xs[lo : lo + _PROJECT_CHUNK, None]
+            py = ys[lo : lo + _PROJECT_CHUNK, None]
+            rx = px - ax
+            ry = py - ay
+            t = (rx * dx + ry * dy) * inv_len2
+            np.clip(t, 0.0, 1.0, out=t)
+            ox = rx - t * dx
+            oy = ry - t * dy
+            dist2 = ox * ox + oy * oy
+            col = np.argmin(dist2, axis=1)
+            pick = np.arange(len(col))
+            s = s_start[col] + t[pick, col] * seg_len[col]
+            s[s >= self._length] -= self._length
+            side = dx[col] * oy[pick, col] - dy[col] * ox[pick, col]
+            dist = np.sqrt(dist2[pick, col])
+            s_out[lo : lo + len(col)] = s
+            cross_out[lo : lo + len(col)] = np.where(side < 0.0, -dist, dist)
+            dist_out[lo : lo + len(col)] = dist
+        return s_out, cross_out, dist_out
 
     def project_frames(
         self, xs_m: np.ndarray, ys_m: np.ndarray
@@ -424,33 +418,64 @@ class ClosedCurve:
         heading = np.arctan2(np.sin(heading), np.cos(heading))
         return s, cross, heading, self.curvatures_at(s)
 
-    def _segment_grid(self) -> dict[tuple[int, int], tuple[int, ...]]:
-        """Cells of ``_GRID_CELL_M`` mapped to every segment within ``_GRID_REACH_M`` of them.
+    def prepare(self) -> ClosedCurve:
+        """Build the projection index now instead of on the first :meth:`locate`.
 
-        Built on first use: an aircraft projects itself and its radar contacts onto the
+        A fleet reaches each curve at the same common time, so on one machine every agent
+        would build its index in the same instant; building it while waiting (the trigger,
+        the assignment) keeps that burst out of the control loop. Returns ``self``.
+        """
+        self._segment_grid()
+        return self
+
+    def _segment_grid(self) -> dict[tuple[int, int], tuple[int, ...]]:
+        """Cells of ``_GRID_CELL_M`` mapped to every segment that can be closest within ``_GRID_REACH_M``.
+
+        Built once, with numpy: an aircraft projects itself and its radar contacts onto the
         curve every control period, and a dictionary lookup plus a handful of segments is
-        several times cheaper than a KD-tree query from Python.
+        several times cheaper than any vectorised search called from Python. A segment is
+        kept for a cell if it is within the reach of the cell's box and within (closest
+        distance from the cell centre + the cell's diagonal) of that centre.
         """
         if self._grid is None:
             cell, reach = _GRID_CELL_M, _GRID_REACH_M
-            rows = self._merged_rows()
-            grid: dict[tuple[int, int], list[int]] = {}
-            for seg, (ax, ay, dx, dy, _, _) in enumerate(rows):
-                bx, by = ax + dx, ay + dy
-                for cx in range(math.floor((min(ax, bx) - reach) / cell), math.floor((max(ax, bx) + reach) / cell) + 1):
-                    for cy in range(math.floor((min(ay, by) - reach) / cell), math.floor((max(ay, by) + reach) / cell) + 1):
-                        grid.setdefault((cx, cy), []).append(seg)
-            # Keep only segments that can be the closest for some point of the cell: within
-            # (closest distance from the cell centre + the cell's diagonal) of that centre.
-            diagonal = cell * math.sqrt(2.0)
-            pruned: dict[tuple[int, int], tuple[int, ...]] = {}
-            for (cx, cy), segs in grid.items():
-                px, py = (cx + 0.5) * cell, (cy + 0.5) * cell
-                distances = [_segment_distance(px, py, rows[seg]) for seg in segs]
-                limit = min(distances) + diagonal
-                pruned[(cx, cy)] = tuple(seg for seg, d in zip(segs, distances) if d <= limit)
-            self._grid = pruned
+            rows = self._merged_packed()
+            ax, ay, dx, dy = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+            bx, by = ax + dx, ay + dy
+            cx0 = np.floor((np.minimum(ax, bx) - reach) / cell).astype(np.int64)
+            cx1 = np.floor((np.maximum(ax, bx) + reach) / cell).astype(np.int64)
+            cy0 = np.floor((np.minimum(ay, by) - reach) / cell).astype(np.int64)
+            cy1 = np.floor((np.maximum(ay, by) + reach) / cell).astype(np.int64)
+            nx, ny = cx1 - cx0 + 1, cy1 - cy0 + 1
+            seg = np.repeat(np.arange(len(rows)), nx * ny)
+            k = np.arange(len(seg)) - np.repeat(np.cumsum(nx * ny) - nx * ny, nx * ny)
+            cx = cx0[seg] + k // ny[seg]
+            cy = cy0[seg] + k % ny[seg]
+            rx = (cx + 0.5) * cell - ax[seg]
+            ry = (cy + 0.5) * cell - ay[seg]
+            t = np.clip((rx * dx[seg] + ry * dy[seg]) * rows[seg, 4], 0.0, 1.0)
+            dist = np.hypot(rx - t * dx[seg], ry - t * dy[seg])
+            order = np.lexsort((seg, cy, cx))  # by cell, then segment (locate's tie-break)
+            cx, cy, seg, dist = cx[order], cy[order], seg[order], dist[order]
+            starts = np.flatnonzero(np.r_[True, (cx[1:] != cx[:-1]) | (cy[1:] != cy[:-1])])
+            nearest = np.minimum.reduceat(dist, starts)
+            group = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(seg)]))
+            keep = dist <= nearest[group] + cell * math.sqrt(2.0)
+            kept_group = group[keep].tolist()
+            kept_seg = seg[keep].tolist()
+            cells = list(zip(cx[starts].tolist(), cy[starts].tolist()))
+            members: list[list[int]] = [[] for _ in cells]
+            for g, j in zip(kept_group, kept_seg):
+                members[g].append(j)
+            self._grid = {key: tuple(m) for key, m in zip(cells, members)}
         return self._grid
+
+    def _merged_packed(self) -> np.ndarray:
+        """:meth:`_merged_rows` as a read-only (S, 6) array."""
+        if self._merged_array is None:
+            self._merged_array = np.array(self._merged_rows(), dtype=float).reshape(-1, 6)
+            self._merged_array.setflags(write=False)
+        return self._merged_array
 
     def _merged_rows(self) -> list[tuple[float, float, float, float, float, float]]:
         """The polyline with collinear runs merged: (ax, ay, dx, dy, 1/|d|^2, s_start).
@@ -480,7 +505,7 @@ class ClosedCurve:
         """(s, signed cross-track) of the closest curve point: :meth:`project` without the frame.
 
         Exact: a point whose closest segment might lie outside its cell's candidates (farther
-        than the grid's guaranteed reach) falls back to the KD-tree search.
+        than the grid's guaranteed reach) falls back to the brute-force search.
         """
         candidates = self._segment_grid().get((math.floor(x_m / _GRID_CELL_M), math.floor(y_m / _GRID_CELL_M)))
         if candidates is not None:
@@ -504,8 +529,8 @@ class ClosedCurve:
                     s -= self._length
                 dist = math.sqrt(best_d2)
                 return s, (-dist if best_side < 0.0 else dist)
-        projection = self._project_tree(x_m, y_m)
-        return projection[0], projection[1]
+        s_far, cross_far, _ = self._project_arrays(np.array([x_m]), np.array([y_m]))
+        return float(s_far[0]), float(cross_far[0])
 
     def locate_many(self, xs_m: Sequence[float], ys_m: Sequence[float]) -> tuple[list[float], list[float]]:
         """:meth:`locate` for a few points (radar contacts): lists of s and cross-track."""
@@ -516,10 +541,6 @@ class ClosedCurve:
             s_out.append(s)
             cross_out.append(cross)
         return s_out, cross_out
-
-    def _project_tree(self, x_m: float, y_m: float) -> tuple[float, float]:
-        s, cross, _ = self._project_arrays(np.array([x_m]), np.array([y_m]))
-        return float(s[0]), float(cross[0])
 
     def project(self, x_m: float, y_m: float) -> Projection:
         """The closest point of the curve to (x, y), with the curve's frame there."""

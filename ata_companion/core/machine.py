@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from functools import lru_cache
 
 
 from ata_companion.core import guidance, plan
@@ -148,6 +149,21 @@ class AtaMachine:
         self._station_curve: ClosedCurve | None = None
         self._station_t_s = 0.0
         self._station_speed_m_s = mission.vehicle.cruise_speed_m_s
+        self._prepare_curves()
+
+    def _prepare_curves(self) -> None:
+        """Index, while waiting for t0, the curves the whole fleet will reach at one common time.
+
+        Q_0, Q'_0 and every subtask trajectory are known from the mission alone; building
+        their projection indexes later would put every agent of a one-machine fleet to work
+        at the same instant of the flight.
+        """
+        first = plan.curve_for(self.mission, self._length_m)
+        if first is not None:
+            first.prepare()
+            plan.grown_for(self.mission, self._length_m).prepare()
+        for subtask in self.mission.subtasks:
+            _station_curve(subtask.trajectory_m, self.mission.ata.direction).prepare()
 
     # -- inputs ---------------------------------------------------------------------------
 
@@ -528,6 +544,7 @@ def _extrapolate(own: OwnState, t_s: float) -> tuple[float, float]:
     )
 
 
+@lru_cache(maxsize=64)
 def _station_curve(trajectory_m: tuple[tuple[float, float], ...], direction: int) -> ClosedCurve:
     return ClosedCurve.from_polygon(trajectory_m, direction=direction)
 
