@@ -104,6 +104,9 @@ def run_command(args: argparse.Namespace) -> int:
                              altitude_m=args.altitude_m, exit_when_done=args.exit_when_done)
     except (AtaError, ValueError) as exc:
         return _fail(str(exc))
+    from ata_companion.core.machine import prepare_curves
+
+    prepare_curves(mission.spec)  # now, not at the trigger: t0 follows it within seconds
     try:
         with _events_stream(args.events) as stream:
             return asyncio.run(_run(args.backend, mission, link_url, radar_url, key, config, stream))

@@ -40,6 +40,7 @@ from ata_companion.errors import AtaError, ConfigError
 from ata_companion.link.translate import LocalFrame
 from ata_companion.mission import Mission, load_mission
 from ata_companion.sitl_demo_events import EventFile, FleetRecord, agent_log_phase_walls
+from ata_companion import sitl_demo_pace as pace
 from ata_companion.sitl_demo_gcs import GcsTracker
 from ata_companion.sitl_demo_procs import Child, ProcessGroup
 from ata_companion.sitl_demo_progress import ProgressLine, Schedule
@@ -49,16 +50,6 @@ __all__ = ["DemoOptions", "add_arguments", "run"]
 MAX_PORT = 65535
 PORT_SEARCH_START = 15400
 POLL_WALL_S = 0.05
-AGENT_SPEEDUP_BUDGET = 70.0
-"""Aircraft x speed-up one core carries while every agent keeps up with the simulator.
-
-Measured (ArduPlanes, tick 20 Hz, ``benchmarks/bench_sitl_demo.py``, ``bench_agent.py``): an
-agent costs about 6 ms of CPU per simulated second, the simulator 1.6 ms and this process
-0.3 ms per aircraft, so about 8 ms per aircraft in all; 70 per core keeps the machine about
-60 % busy. A saturated CPU is not just slower: the agents fall behind the simulator and
-fly on stale telemetry (32 planes asked for 5x on 2 cores all abstained; at 3x they allocate).
-"""
-MAX_AUTO_SPEEDUP = 50.0
 
 
 class RunError(AtaError):
@@ -72,7 +63,7 @@ class DemoOptions:
     mission: Mission
     vehicles: int
     seed: int
-    speedup: float  # math.inf = as fast as the simulator can
+    speedup: float  # math.inf = as fast as the simulator can; the starting rate if adaptive
     report_dir: Path
     autopilot: str
     base_port: int
@@ -81,6 +72,7 @@ class DemoOptions:
     start_in_s: float
     noise: bool
     timeout_wall_s: float | None
+    adaptive: bool = False  # --speedup auto: the pace follows the machine's CPU load
 
     @property
     def gcs_port(self) -> int:
@@ -102,7 +94,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicles", metavar="N", type=int, default=32, help="fleet size (default 32)")
     parser.add_argument("--seed", metavar="S", type=int, default=1, help="seeds the simulator's scatter and noise (default 1)")
     parser.add_argument("--speedup", metavar="X", default="auto",
-                        help="simulated s per wall s, 'max', or 'auto' (default: what this machine's cores carry for N agents)")
+                        help="simulated s per wall s, 'max', or 'auto' (default: as fast as this machine's CPUs carry N agents, "
+                        "adjusted to the load as the fleet flies)")
     parser.add_argument("--report", metavar="DIR", default=None, help="report directory (default reports/sitl-<mission>-n<N>-s<seed>)")
     parser.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot", help="simulated firmware (default ardupilot)")
     parser.add_argument("--base-port", metavar="P", type=int, default=None,
@@ -169,20 +162,13 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
     return DemoOptions(
         mission=mission, vehicles=args.vehicles, seed=args.seed, speedup=speedup, report_dir=report_dir,
         autopilot=args.autopilot, base_port=base_port, tick_hz=args.tick_hz, setpoint_rate_hz=args.setpoint_rate,
-        start_in_s=args.start_in, noise=noise, timeout_wall_s=args.timeout,
+        start_in_s=args.start_in, noise=noise, timeout_wall_s=args.timeout, adaptive=args.speedup == "auto",
     )
-
-
-def auto_speedup(vehicles: int, cores: int | None = None) -> float:
-    """The speed-up the agents can follow: ``AGENT_SPEEDUP_BUDGET`` per core, shared by N."""
-    if cores is None:
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1.0, min(MAX_AUTO_SPEEDUP, AGENT_SPEEDUP_BUDGET * cores / vehicles))
 
 
 def _speedup(text: str, vehicles: int) -> float:
     if text == "auto":
-        return auto_speedup(vehicles)
+        return pace.initial_speedup(vehicles)
     if text in ("max", "inf"):
         return math.inf
     try:
@@ -232,6 +218,10 @@ class _Demo:
         self.agents: list[Child] = []
         self.wall: dict[str, float] = {}
         self._next_cpu_sample_s = 0.0
+        self._pace = pace.PaceController(options.speedup) if options.adaptive and math.isfinite(options.speedup) else None
+        self._cpu = pace.CpuMeter() if self._pace is not None else None
+        self._next_pace_s = 0.0
+        self.speedups: list[tuple[float, float]] = [] if self._pace is None else [(0.0, options.speedup)]  # (wall s, rate)
 
     # -- the run ---------------------------------------------------------------------------
 
@@ -343,7 +333,25 @@ class _Demo:
             if time.monotonic() >= self._next_cpu_sample_s:
                 self._next_cpu_sample_s = time.monotonic() + 1.0
                 self.group.sample_cpu()
+            self._adjust_pace()
             await asyncio.sleep(POLL_WALL_S)
+
+    def _adjust_pace(self) -> None:
+        """Under ``--speedup auto``, a new rate for the simulator every ``PACE_PERIOD_WALL_S``."""
+        if self._pace is None or self._cpu is None or not self._cpu.available:
+            return
+        now = time.monotonic()
+        if now < self._next_pace_s:
+            return
+        first = self._next_pace_s == 0.0
+        self._next_pace_s = now + pace.PACE_PERIOD_WALL_S
+        busy = self._cpu.busy_fraction()
+        if first or busy is None:
+            return  # the first reading spans the start-up, not the flight
+        wanted = self._pace.update(busy)
+        if wanted is not None:
+            self.tracker.set_speedup(wanted)
+            self.speedups.append((round(self._elapsed(), 1), round(wanted, 2)))
 
     def _status(self, t_s: float | None) -> str:
         return ProgressLine.format(t_s=t_s, speedup=self.tracker.speedup(), iteration=self.fleet.iteration(),
@@ -397,7 +405,8 @@ class _Demo:
         lags = self.fleet.lags(self.tracker.sim_at_wall, logged)
         run_info = {
             "ended": ended,
-            "speedup_requested": None if math.isinf(o.speedup) else o.speedup,
+            "speedup_requested": "auto" if o.adaptive else (None if math.isinf(o.speedup) else o.speedup),
+            "speedup_changes": self.speedups,  # (wall s, rate asked), under auto
             "speedup_achieved": round(t_end_s / (self.wall["flown"] - self.wall["triggered"]), 2)
             if "flown" in self.wall and self.wall["flown"] > self.wall["triggered"] else None,
             "wall_s": {k: round(v, 2) for k, v in self.wall.items()} | {"total": round(wall_s, 2)},

@@ -140,6 +140,10 @@ class GcsTracker:
         assert self._transport is not None
         self._transport.send(self._codec.encode(message))
 
+    def set_speedup(self, speedup: float) -> None:
+        """Ask the simulator for a new clock rate (``PARAM_SET SIM_SPEEDUP``, broadcast: one clock)."""
+        self._send(mavlink.MAVLink_param_set_message(0, 0, b"SIM_SPEEDUP", float(speedup), mavlink.MAV_PARAM_TYPE_REAL32))
+
     def _ask(self, sysid: int) -> None:
         self._asked.add(sysid)
         interval_us = 1e6 / self.rate_hz

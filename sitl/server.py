@@ -11,6 +11,7 @@ Ports (defaults; docs/wire.md is the contract):
 
 Time: the simulation advances in fixed ticks of simulated time (``tick_hz``); at speed-up X
 a tick is released every 1/(X tick_hz) wall seconds, or as fast as possible for X = inf.
+X can change mid-run: ``PARAM_SET SIM_SPEEDUP`` on the ground-station link, as in ArduPilot.
 Everything an aircraft says is stamped with simulated time; link latency and jitter are
 also simulated time, so a run is the same at any speed-up up to what the clients see.
 """
@@ -53,6 +54,9 @@ log = logging.getLogger("sitl")
 
 RADAR_COMPONENT_ID = mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE
 COPTER_MAX_LATERAL_FRACTION = 1.0
+SPEEDUP_PARAM = "SIM_SPEEDUP"
+"""The clock-rate parameter, named as in ArduPilot's SITL; set from the ground-station link."""
+MAX_SPEEDUP = 1000.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +125,11 @@ class _Endpoint(asyncio.DatagramProtocol):
         pass
 
 
+def _param_name(param_id: str | bytes) -> str:
+    name = param_id if isinstance(param_id, str) else param_id.decode("ascii", "replace")
+    return name.rstrip("\x00")
+
+
 def _parser() -> mavlink.MAVLink:
     codec = mavlink.MAVLink(None)
     codec.robust_parsing = True
@@ -178,6 +187,7 @@ class SitlServer:
         self.wind = WindModel(options.wind_m_s, options.gust_sigma_m_s, 5.0, rng_wind)
         self.wind_now_m_s = np.asarray(options.wind_m_s, dtype=float) if fixed_wing else np.zeros(2)
         self.now_s = 0.0
+        self.speedup = options.speedup
         self.tick_s = 1.0 / options.tick_hz
         self._tick_count = 0
         self.radar_interval_s = 1.0 / mission.radar_rate_hz
@@ -406,6 +416,9 @@ class SitlServer:
         for msg in messages:
             if msg.get_type() == "BAD_DATA":
                 continue
+            if msg.get_type() == "PARAM_SET" and _param_name(msg.param_id) == SPEEDUP_PARAM:
+                self._on_set_speedup(msg)
+                continue
             target = getattr(msg, "target_system", None)
             component = getattr(msg, "target_component", 0)
             raw = bytes(msg.get_msgbuf())
@@ -423,6 +436,32 @@ class SitlServer:
                     continue
                 if replies:
                     self._to_gcs(self._pack(LINK_GCS, i, replies))
+
+    def set_speedup(self, speedup: float) -> None:
+        """Run the clock at ``speedup`` x real time from now on (``math.inf``: as fast as possible)."""
+        if not speedup > 0.0:
+            raise ValueError(f"speed-up must be > 0, got {speedup}")
+        self.speedup = float(speedup)
+
+    def _on_set_speedup(self, msg) -> None:
+        """``PARAM_SET SIM_SPEEDUP`` from the ground station, as ArduPilot's SITL takes it mid-run.
+
+        One clock drives the whole fleet, so the value is fleet-wide whichever system is
+        targeted; the targeted autopilot (or the first, for a broadcast) answers PARAM_VALUE
+        with the rate now in force. A value that is not a positive number changes nothing.
+        """
+        value = float(msg.param_value)
+        if math.isfinite(value) and value > 0.0:
+            self.set_speedup(min(value, MAX_SPEEDUP))
+            log.info("speed-up set to %g by the ground station", self.speedup)
+        live = [v for v in self.vehicles if not v.failed]
+        target = getattr(msg, "target_system", 0)
+        replier = next((v for v in live if v.system_id == target), live[0] if live and target == 0 else None)
+        if replier is None:
+            return
+        current = self.speedup if math.isfinite(self.speedup) else MAX_SPEEDUP
+        reply = mavlink.MAVLink_param_value_message(SPEEDUP_PARAM.encode(), current, mavlink.MAV_PARAM_TYPE_REAL32, 1, 0)
+        self._to_gcs(self._pack(LINK_GCS, self.vehicles.index(replier), [reply]))
 
     def _handle(self, vehicle: Vehicle, msg, link: int) -> list:
         """One message into one autopilot; a malformed message costs a log line, not the fleet."""
@@ -528,11 +567,13 @@ class SitlServer:
     async def serve(self, stop: asyncio.Event) -> None:
         """Tick at ``speedup`` x real time until ``stop`` is set (sockets must be open)."""
         loop = asyncio.get_running_loop()
-        speedup = self.options.speedup
+        speedup = self.speedup
         wall0 = loop.time()
         sim0 = self.now_s
         while not stop.is_set():
             self.tick()
+            if self.speedup != speedup:
+                speedup, wall0, sim0 = self.speedup, loop.time(), self.now_s
             if math.isinf(speedup):
                 await asyncio.sleep(0)
                 continue

@@ -142,12 +142,6 @@ def test_agent_records_map_to_the_lockstep_shape() -> None:
     assert failed[1].reason.startswith("could not take control") and failed[1].t_s == pytest.approx(31.0)
 
 
-def test_auto_speedup_shares_the_cores() -> None:
-    assert sitl_demo.auto_speedup(32, cores=2) < sitl_demo.auto_speedup(4, cores=2)
-    assert sitl_demo.auto_speedup(4, cores=2) <= sitl_demo.MAX_AUTO_SPEEDUP
-    assert sitl_demo.auto_speedup(1000, cores=1) >= 1.0
-
-
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
 def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
     vehicles = 3

@@ -375,3 +375,38 @@ def test_parameter_and_mission_protocol_answer() -> None:
             assert c.recv("MISSION_COUNT").count == 0
         finally:
             c.close()
+
+
+def test_ground_station_changes_the_speedup_mid_run() -> None:
+    opts = _options(vehicles=2, speedup=2.0)
+    with SitlThread(COPTER, opts) as sitl:
+        gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{opts.gcs_port}", source_system=255)
+        gcs_codec = mavlink.MAVLink(gcs, 255, 190)
+        try:
+            gcs.write(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(gcs_codec))
+            gcs.write(mavlink.MAVLink_param_set_message(0, 0, b"SIM_SPEEDUP", 40.0, mavlink.MAV_PARAM_TYPE_REAL32).pack(gcs_codec))
+            deadline = time.monotonic() + 5
+            echo = None
+            while echo is None and time.monotonic() < deadline:
+                m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
+                if m is not None and m.param_id == "SIM_SPEEDUP":
+                    echo = m
+            assert echo is not None and echo.param_value == 40.0 and echo.get_srcSystem() == 1
+            assert sitl.call(lambda: sitl.server.speedup) == 40.0
+            # At the old 2x, 20 simulated seconds would take 10 wall seconds.
+            start_s = sitl.call(lambda: sitl.server.now_s)
+            deadline = time.monotonic() + 5
+            while sitl.call(lambda: sitl.server.now_s) < start_s + 20.0:
+                assert time.monotonic() < deadline, "the new speed-up did not take"
+                time.sleep(0.05)
+            gcs.write(mavlink.MAVLink_param_set_message(0, 0, b"SIM_SPEEDUP", -1.0, mavlink.MAV_PARAM_TYPE_REAL32).pack(gcs_codec))
+            gcs.write(mavlink.MAVLink_param_set_message(2, 1, b"SIM_SPEEDUP", float("nan"), mavlink.MAV_PARAM_TYPE_REAL32).pack(gcs_codec))
+            replies = []
+            deadline = time.monotonic() + 5
+            while len(replies) < 2 and time.monotonic() < deadline:
+                m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
+                if m is not None and m.param_id == "SIM_SPEEDUP":
+                    replies.append(m)
+            assert [(m.get_srcSystem(), m.param_value) for m in replies] == [(1, 40.0), (2, 40.0)]
+        finally:
+            gcs.close()

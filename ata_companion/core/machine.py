@@ -149,21 +149,7 @@ class AtaMachine:
         self._station_curve: ClosedCurve | None = None
         self._station_t_s = 0.0
         self._station_speed_m_s = mission.vehicle.cruise_speed_m_s
-        self._prepare_curves()
-
-    def _prepare_curves(self) -> None:
-        """Index, while waiting for t0, the curves the whole fleet will reach at one common time.
-
-        Q_0, Q'_0 and every subtask trajectory are known from the mission alone; building
-        their projection indexes later would put every agent of a one-machine fleet to work
-        at the same instant of the flight.
-        """
-        first = plan.curve_for(self.mission, self._length_m)
-        if first is not None:
-            first.prepare()
-            plan.grown_for(self.mission, self._length_m).prepare()
-        for subtask in self.mission.subtasks:
-            _station_curve(subtask.trajectory_m, self.mission.ata.direction).prepare()
+        prepare_curves(mission)
 
     # -- inputs ---------------------------------------------------------------------------
 
@@ -542,6 +528,22 @@ def _extrapolate(own: OwnState, t_s: float) -> tuple[float, float]:
         own.x_m + own.speed_m_s * math.cos(own.heading_rad) * dt_s,
         own.y_m + own.speed_m_s * math.sin(own.heading_rad) * dt_s,
     )
+
+
+def prepare_curves(mission: MissionSpec) -> None:
+    """Build and index now the curves the whole fleet will reach at one common time.
+
+    Q_0, Q'_0 and every subtask trajectory follow from the mission alone and are cached, so
+    a companion can call this while it waits for the trigger; left to the first use, every
+    agent of a one-machine fleet would build them in the same instant of the flight.
+    """
+    length_m = plan.first_length_m(mission)
+    first = plan.curve_for(mission, length_m)
+    if first is not None:
+        first.prepare()
+        plan.grown_for(mission, length_m).prepare()
+    for subtask in mission.subtasks:
+        _station_curve(subtask.trajectory_m, mission.ata.direction).prepare()
 
 
 @lru_cache(maxsize=64)
