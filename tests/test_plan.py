@@ -77,9 +77,29 @@ def test_geometric_schedule_needs_a_few_curves_where_the_paper_needs_dozens() ->
     curves_geometric, time_geometric = _schedule(geometric, 32)
     curves_paper, time_paper = _schedule(paper, 32)
     assert curves_geometric <= 3
-    assert time_geometric < 2.0 * 3600
+    assert time_geometric < 2.5 * 3600  # 2.4 h: the 15 km first curve polishes for 1.5x Lemma 2's window
     assert curves_paper > 60
     assert time_paper > 24 * 3600
+
+
+def test_polish_grows_with_the_square_of_the_curve_up_to_its_cap() -> None:
+    """The densest fleet's longest spacing wave decays at K (2 pi d_min / L)^2: T_polish ~ L^2."""
+    spec = parse_mission(square_mission_document(side_m=2500.0)).spec
+    ata = spec.ata
+    mean_gain = ata.polish_gain_1_s * (1.0 + ata.polish_gain_end) / 2.0
+
+    def wave_s(length_m: float) -> float:
+        return ata.polish_decay * (length_m / (2.0 * math.pi * ata.min_spacing_m)) ** 2 / mean_gain
+
+    lengths = [2000.0, 4000.0, 8000.0]
+    windows = [plan.polish_window_s(spec, length) for length in lengths]
+    for length, window in zip(lengths, windows, strict=True):
+        expected = max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * plan.spacing_window_s(spec, length),
+                       min(wave_s(length), ata.max_polish_fraction * plan.spacing_window_s(spec, length)))
+        assert window == pytest.approx(expected)
+        assert plan.measure_window_s(spec, length) == pytest.approx(max(ata.measure_s, ata.measure_fraction * window))
+    assert windows[1] > 1.5 * windows[0]  # the L^2 term, not the share of Lemma 2's window, rules here
+    assert windows[2] == pytest.approx(ata.max_polish_fraction * plan.spacing_window_s(spec, 8000.0))
 
 
 def test_fleet_size_hint_starts_short() -> None:

@@ -165,3 +165,33 @@ def test_count_estimator_abstains_when_the_gap_nears_radar_range() -> None:
         estimator.add(k * 0.1, 148.0, 148.0)
     result = estimator.estimate(max_gap_m=0.95 * 150.0)
     assert not result.trusted and "radar range" in result.reason
+
+
+def _noisy_ring_scans(estimator: CountEstimator, gap_m: float, sigma_m: float, span_seen: float, seed: int) -> None:
+    """900 scans of a perfectly spaced ring through a radar of range noise ``sigma_m``."""
+    rng = np.random.default_rng(seed)
+    for k in range(900):
+        front, behind, front2, behind2 = gap_m + sigma_m * rng.standard_normal(4) + np.array([0.0, 0.0, gap_m, gap_m])
+        if rng.random() >= span_seen:
+            front2 = behind2 = math.inf
+        estimator.add(k * 0.1, front, behind, front2, behind2)
+
+
+def test_the_second_neighbours_halve_the_noise_in_n() -> None:
+    """Same two range errors over four gaps instead of two: half the standard error of n."""
+    length, n = 128 * 64.0, 128
+    pair = CountEstimator(length, 0.0, 90.0)
+    span = CountEstimator(length, 0.0, 90.0)
+    _noisy_ring_scans(pair, 64.0, 3.0, span_seen=0.0, seed=5)
+    _noisy_ring_scans(span, 64.0, 3.0, span_seen=1.0, seed=5)
+    by_pair, by_span = pair.estimate(max_gap_m=142.0), span.estimate(max_gap_m=142.0)
+    assert by_pair.basis == "pair" and by_span.basis == "span"
+    assert 0.35 < by_span.standard_error / by_pair.standard_error < 0.65
+    assert not by_pair.trusted  # 4 SE alone exceed the half-integer margin at n = 128
+    assert by_span.trusted and by_span.n == n
+
+
+def test_a_span_seen_on_too_few_scans_is_not_mixed_in() -> None:
+    estimator = CountEstimator(128 * 64.0, 0.0, 90.0)
+    _noisy_ring_scans(estimator, 64.0, 3.0, span_seen=0.5, seed=6)
+    assert estimator.estimate(max_gap_m=142.0).basis == "pair"

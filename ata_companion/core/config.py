@@ -76,8 +76,11 @@ class AtaParams:
     max_iterations: int = 8
     spacing_limit_fraction: float = 0.95  # abstain when the gap exceeds this share of d_s
     polish_fraction: float = 0.5
+    polish_decay: float = 5.0  # e-folds the slowest spacing mode gets over the polish
+    max_polish_fraction: float = 1.5  # ... within this share of Lemma 2's window
     min_polish_s: float = 150.0
-    measure_s: float = 90.0
+    measure_s: float = 90.0  # the shortest window n is estimated over
+    measure_fraction: float = 0.5  # ... or this share of the polish, if longer (long curves)
     polish_gain_1_s: float = 2.0
     polish_gain_end: float = 0.15
     gap_filter_s: float = 1.0

@@ -9,7 +9,7 @@ only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the w
     transit     Step 2: a Dubins path to the common curve Q_k, then track it at v_f
     spacing     Step 3: the paper's bang-bang law on the radar gaps d_f, d_h
     polish      Step 3, fixed: a proportional law on filtered gaps kills the period-2 chatter;
-                its last ``measure_s`` estimate n = L_k / d_n; at its end the aircraft decides
+                its last T_measure estimate n = L_k / d_n; at its end the aircraft decides
                 or abstains (``Decision``)
     check_grown Step 4, decided: fly the grown curve Q'_k the other way and count aircraft
                 still moving along Q_k from the common count start
@@ -202,16 +202,20 @@ class AtaMachine:
         front, behind = ahead[0], back[0]
         self._gap_front_m, self._gap_behind_m = front, behind
         mid = 0.5 * (1.0 + self.mission.vehicle.speed_up_factor) * self.mission.vehicle.cruise_speed_m_s
-        predicted = [f.gap_m for f in self._filters[:2]]
-        for gap_filter, measured in zip(self._filters, (front, behind, ahead[1], back[1]), strict=True):
-            gap_filter.update(t_s, measured, own_speed, mid)
+        measured = (front, behind, ahead[1], back[1])
+        predicted = [f.gap_m for f in self._filters]
+        for gap_filter, gap_m in zip(self._filters, measured, strict=True):
+            gap_filter.update(t_s, gap_m, own_speed, mid)
         if self._counter_estimator is not None:
             # A missed contact makes a gap jump to the next neighbour's: such scans are gaps in
             # the record, not samples (they would bias n low by the miss rate).
             gate_m = self._filters[0].reset_jump_m
             if abs(front - predicted[0]) > gate_m or abs(behind - predicted[1]) > gate_m:
                 front = behind = math.inf
-            self._counter_estimator.add(t_s, front, behind)
+            span_front, span_behind = ahead[1], back[1]
+            if not (abs(span_front - predicted[2]) <= gate_m and abs(span_behind - predicted[3]) <= gate_m):
+                span_front = span_behind = math.inf  # a second neighbour unseen or missed
+            self._counter_estimator.add(t_s, front, behind, span_front, span_behind)
 
     def _count_traffic(self, t_s: float, xs: list[float], ys: list[float]) -> None:
         """Step 4's counter: aircraft still moving along Q_k in its direction.

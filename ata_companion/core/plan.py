@@ -7,7 +7,7 @@ Per iteration k (all times common GPS time, from ``t_start_s`` = t_k):
 
     transit  [t_k, +T_t)       fly to Q_k (Lemma 1's bound, with slack for tracking)
     spacing  [.., +T_space)     the paper's bang-bang law for Lemma 2's L_k / ((k_up-1) v_f)
-    polish   [.., +T_polish)    the proportional law; its last ``measure_s`` estimate n
+    polish   [.., +T_polish)    the proportional law; its last T_measure estimate n
     check    [.., +T_check)     decided aircraft fly Q'_k the other way and count traffic on
                                 Q_k from ``t_count_s``, when every one of them has arrived
 """
@@ -66,8 +66,36 @@ def spacing_window_s(spec: MissionSpec, length_m: float) -> float:
 
 
 def polish_window_s(spec: MissionSpec, length_m: float) -> float:
+    """T_polish: a share of Lemma 2's window, and long enough for the slowest spacing mode.
+
+    A nearest-neighbour law damps the longest wave of n aircraft at K (2 pi / n)^2 only, and
+    under radar noise the bang-bang phase leaves that wave excited (its sign decisions see
+    the local second difference, not the wave). The densest fleet the curve may carry is
+    n = L_k / d_min, so the polish lasts at least ``polish_decay`` e-folds of that mode at
+    the schedule's mean gain: ~ L_k^2, but at most ``max_polish_fraction`` of Lemma 2's
+    window, so the long first curves of an unknown fleet (mostly too long for it) do not
+    cost hours. Measured at n = 128 on 8.2 km with noise: half of Lemma 2's window left
+    every aircraft unsure of n; 1.0x of it, 3 of 128; 1.44x (this rule), none.
+    """
     ata = spec.ata
-    return max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * spacing_window_s(spec, length_m))
+    mean_gain_1_s = ata.polish_gain_1_s * (1.0 + ata.polish_gain_end) / 2.0
+    spacing_s = spacing_window_s(spec, length_m)
+    longest_wave_s = 0.0
+    if mean_gain_1_s > 0.0:
+        longest_wave_s = ata.polish_decay * (length_m / (2.0 * math.pi * ata.min_spacing_m)) ** 2 / mean_gain_1_s
+    longest_wave_s = min(longest_wave_s, ata.max_polish_fraction * spacing_s)
+    return max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * spacing_s, longest_wave_s)
+
+
+def measure_window_s(spec: MissionSpec, length_m: float) -> float:
+    """T_measure: ``measure_s``, or ``measure_fraction`` of the polish if that is longer.
+
+    The radar noise in n = L / d_n grows as n^2 / L: a long curve carrying a large fleet
+    needs the longer average its longer polish allows (at n = 128 on 8.2 km, 90 s left the
+    standard error at 0.14 and every aircraft abstained).
+    """
+    ata = spec.ata
+    return max(ata.measure_s, ata.measure_fraction * polish_window_s(spec, length_m))
 
 
 def reach_grown_s(spec: MissionSpec) -> float:
@@ -164,7 +192,7 @@ def plan_iteration(spec: MissionSpec, iteration: int, length_m: float, t_start_s
         t_start_s=t_start_s,
         t_spacing_s=t_spacing,
         t_polish_s=t_polish,
-        t_measure_s=t_check - spec.ata.measure_s,
+        t_measure_s=t_check - measure_window_s(spec, curve.length_m),
         t_check_s=t_check,
         t_count_s=t_count,
         t_end_s=t_end,

@@ -125,11 +125,43 @@ class CountEstimate:
     raw: float | None
     trusted: bool
     reason: str
+    standard_error: float | None = None
+    basis: str | None = None  # "pair" (the neighbours) or "span" (the second neighbours)
+
+
+@dataclass(slots=True)
+class _MeanGap:
+    """Samples of one mean-gap measurement over a window: totals per half, and block means."""
+
+    window_start_s: float
+    window_mid_s: float
+    block_s: float
+    sums: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    counts: list[int] = field(default_factory=lambda: [0, 0])
+    blocks: dict[int, list[float]] = field(default_factory=dict)
+
+    def add(self, t_s: float, mean_gap_m: float) -> None:
+        half = 0 if t_s < self.window_mid_s else 1
+        self.sums[half] += mean_gap_m
+        self.counts[half] += 1
+        block = self.blocks.setdefault(int((t_s - self.window_start_s) // self.block_s), [0.0, 0.0])
+        block[0] += mean_gap_m
+        block[1] += 1.0
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts)
 
 
 @dataclass(slots=True)
 class CountEstimator:
-    """Accumulates (d_f + d_h) / 2 over the measuring window (raw, so unbiased).
+    """Accumulates the mean gap d_n over the measuring window (raw, so unbiased).
+
+    Two measurements of d_n are kept: (d_f + d_h) / 2 from the neighbours, and, where the
+    second neighbours are in radar range too, a quarter of the span between them. The span
+    covers four gaps with the same two range errors, so it halves the radar noise in n, and
+    it averages out the alternating spacing error; it is used when it was measured on at
+    least ``SPAN_COVERAGE`` of the scans (one measurement for the whole window, never a mix).
 
     The window is split in halves: an estimate that rounds differently in its two halves is
     not stable, and one whose distance to the nearest integer plus four standard errors
@@ -139,52 +171,62 @@ class CountEstimator:
     see both without assuming either.
     """
 
+    SPAN_COVERAGE = 0.9
+
     curve_length_m: float
     window_start_s: float
     window_end_s: float
     block_s: float = 2.0
     missing: int = 0
-    _sums: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    _counts: list[int] = field(default_factory=lambda: [0, 0])
-    _blocks: dict[int, list[float]] = field(default_factory=dict)
+    _pair: _MeanGap = field(init=False)
+    _span: _MeanGap = field(init=False)
 
-    def add(self, t_s: float, gap_front_m: float, gap_behind_m: float) -> None:
+    def __post_init__(self) -> None:
+        mid_s = 0.5 * (self.window_start_s + self.window_end_s)
+        self._pair = _MeanGap(self.window_start_s, mid_s, self.block_s)
+        self._span = _MeanGap(self.window_start_s, mid_s, self.block_s)
+
+    def add(self, t_s: float, gap_front_m: float, gap_behind_m: float,
+            span_front_m: float = math.inf, span_behind_m: float = math.inf) -> None:
+        """One scan: the gaps to the neighbours and (inf if unseen) the distances to the second ones."""
         if not self.window_start_s <= t_s < self.window_end_s:
             return
         if not (math.isfinite(gap_front_m) and math.isfinite(gap_behind_m)):
             self.missing += 1
             return
-        half = 0 if t_s < 0.5 * (self.window_start_s + self.window_end_s) else 1
-        mean_gap = 0.5 * (gap_front_m + gap_behind_m)
-        self._sums[half] += mean_gap
-        self._counts[half] += 1
-        block = self._blocks.setdefault(int((t_s - self.window_start_s) // self.block_s), [0.0, 0.0])
-        block[0] += mean_gap
-        block[1] += 1.0
+        self._pair.add(t_s, 0.5 * (gap_front_m + gap_behind_m))
+        if math.isfinite(span_front_m) and math.isfinite(span_behind_m):
+            self._span.add(t_s, 0.25 * (span_front_m + span_behind_m))
 
     def estimate(self, max_gap_m: float) -> CountEstimate:
-        total = sum(self._counts)
-        if self._counts[0] == 0 or self._counts[1] == 0:
+        pair = self._pair
+        total = pair.total
+        if pair.counts[0] == 0 or pair.counts[1] == 0:
             return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window")
         if self.missing > total:
             return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans")
-        mean = sum(self._sums) / total
+        pair_mean = sum(pair.sums) / total
+        if pair_mean > max_gap_m:
+            return CountEstimate(None, self.curve_length_m / pair_mean, False, f"gap {pair_mean:.1f} m too close to radar range")
+        span = self._span
+        use = span if span.total >= self.SPAN_COVERAGE * total and min(span.counts) > 0 else pair
+        mean = sum(use.sums) / use.total
         raw = self.curve_length_m / mean
-        if mean > max_gap_m:
-            return CountEstimate(None, raw, False, f"gap {mean:.1f} m too close to radar range")
-        block_means = [b[0] / b[1] for b in self._blocks.values()]
+        block_means = [b[0] / b[1] for b in use.blocks.values()]
         if len(block_means) < 4:
             return CountEstimate(None, raw, False, f"only {len(block_means)} blocks of samples")
         block_mean = sum(block_means) / len(block_means)
         variance = sum((m - block_mean) ** 2 for m in block_means) / (len(block_means) - 1)
         standard_error = raw * math.sqrt(variance / len(block_means)) / mean
-        halves = [self.curve_length_m / (self._sums[h] / self._counts[h]) for h in (0, 1)]
+        halves = [self.curve_length_m / (use.sums[h] / use.counts[h]) for h in (0, 1)]
         n = round(raw)
         if n < 2:
             return CountEstimate(None, raw, False, f"n = {raw:.2f} < 2")
         if any(round(h) != n for h in halves):
             return CountEstimate(None, raw, False, f"n unstable over the window ({halves[0]:.2f}, {halves[1]:.2f})")
         distance = abs(raw - n)
+        basis = "span" if use is span else "pair"
         if distance > 0.3 or distance + 4.0 * standard_error >= 0.5:
-            return CountEstimate(None, raw, False, f"n = {raw:.2f} +- {standard_error:.2f} not clearly an integer")
-        return CountEstimate(n, raw, True, f"n = {raw:.3f} +- {standard_error:.3f}")
+            return CountEstimate(None, raw, False, f"n = {raw:.2f} +- {standard_error:.2f} ({basis}) not clearly an integer",
+                                 standard_error, basis)
+        return CountEstimate(n, raw, True, f"n = {raw:.3f} +- {standard_error:.3f} ({basis})", standard_error, basis)
