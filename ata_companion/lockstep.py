@@ -195,12 +195,14 @@ def summarise(
     bound_s: float,
     wall_s: float,
     mode: str = "lockstep",
+    stopped: str | None = None,
 ) -> dict[str, Any]:
     """The ``summary.json`` of a run, shared by the lockstep and the MAVLink SITL modes.
 
     ``outcome`` is "allocated" only when every aircraft committed in the same iteration;
     anything else (some failed, some never decided, a split between iterations) is "failed"
-    with the reason, so a broken consensus can never pass for an allocation.
+    with the reason, so a broken consensus can never pass for an allocation. ``stopped``
+    names why a run ended early (a user's Ctrl-C); it becomes the reason.
     """
     spec = mission.spec
     expected = allocate(vehicles, spec.subtasks).as_dict()
@@ -217,7 +219,9 @@ def summarise(
         outcome = "allocated"
     else:
         outcome = "failed"
-        if failed and len(failed) == vehicles:
+        if stopped is not None:
+            reason = f"{stopped}: {len(assigned)} of {vehicles} committed"
+        elif failed and len(failed) == vehicles:
             reason = sorted({f.reason for f in failed.values()})[0]
         elif assigned and failed:
             reason = f"consensus split: {len(assigned)} committed, {len(failed)} failed"

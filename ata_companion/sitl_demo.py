@@ -236,6 +236,7 @@ class _Demo:
             loop.add_signal_handler(signal.SIGTERM, task.cancel)
         tracker_task: asyncio.Task[None] | None = None
         outcome: str | None = None
+        stopped: str | None = None
         try:
             self._start_agents()
             await self._until(lambda: self.fleet.count("started") == self.o.vehicles, 30.0 + 2.0 * self.o.vehicles,
@@ -254,6 +255,9 @@ class _Demo:
             self.wall["triggered"] = self._elapsed()
             outcome = await self._watch_flight()
             self.wall["flown"] = self._elapsed()
+        except asyncio.CancelledError:
+            stopped = "stopped by the user"
+            raise
         finally:
             self.progress.done()
             try:
@@ -261,6 +265,8 @@ class _Demo:
             finally:
                 self.group.close()
                 self._read_events()
+                if stopped is not None and self.tracker.t0_gps_s is not None:
+                    self._finish_stopped(stopped)
         return self._finish(outcome)
 
     async def _stop_tracker(self, task: asyncio.Task[None] | None) -> None:
@@ -386,7 +392,14 @@ class _Demo:
 
     # -- the end ---------------------------------------------------------------------------
 
-    def _finish(self, ended: str | None) -> int:
+    def _finish_stopped(self, stopped: str) -> None:
+        """The partial report of a run stopped in flight: what was flown is not lost."""
+        try:
+            self._finish(stopped, stopped=stopped)
+        except Exception as exc:  # noqa: BLE001 - the user asked to stop; say why there is no report
+            print(f"ata-companion: no partial report: {exc}", file=sys.stderr)
+
+    def _finish(self, ended: str | None, stopped: str | None = None) -> int:
         o = self.o
         wall_s = self._elapsed()
         t0 = self.tracker.t0_gps_s
@@ -397,7 +410,7 @@ class _Demo:
         summary = lockstep.summarise(
             o.mission, vehicles=o.vehicles, seed=o.seed, noise=noise, assigned=assigned, failed=failed,
             decisions=decisions, t_on_station_s=None if on_station_gps is None or t0 is None else on_station_gps - t0,
-            t_end_s=t_end_s, bound_s=plan.paper_bound_s(self.spec), wall_s=wall_s, mode="sitl",
+            t_end_s=t_end_s, bound_s=plan.paper_bound_s(self.spec), wall_s=wall_s, mode="sitl", stopped=stopped,
         )
         t_s, xy_m = self.tracker.tracks()
         out = report.write_report(o.report_dir, o.mission, summary, self.fleet.events(), t_s, xy_m, None, None)
@@ -422,7 +435,7 @@ class _Demo:
                                                   "t_allocated_s", "t_on_station_s", "bound_s", "wall_s")}))
         allocation = "/".join(str(v) for v in summary["allocation"].values())
         achieved = run_info["speedup_achieved"]
-        print(f"{summary['outcome']}: {allocation} after {summary['iterations']} iteration(s), "
+        print(f"{stopped or summary['outcome']}: {allocation} after {summary['iterations']} iteration(s), "
               f"{t_end_s:.0f} s simulated in {wall_s:.0f} s wall"
               + (f" (x{achieved:g} in flight)" if achieved else "")
               + (f", agents' lag max {run_info['agent_lag_s']['max']:.2f} s" if lags else ""), file=sys.stderr)

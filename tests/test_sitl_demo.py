@@ -168,3 +168,34 @@ def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
     assert "Traceback" not in stderr
     assert not _processes_mentioning(f"--gcs-port {base} ")  # ... and gone with the demo
     assert not _processes_mentioning(str(report_dir))
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
+def test_ctrl_c_in_flight_leaves_a_partial_report(tmp_path: Path) -> None:
+    vehicles = 3
+    base = _free_base_port(1 + 2 * vehicles)
+    report_dir = tmp_path / "report"
+    demo = subprocess.Popen(
+        [sys.executable, "-m", "ata_companion.cli", "--sitl", "--config", str(TINY), "--vehicles", str(vehicles),
+         "--speedup", "5", "--base-port", str(base), "--report", str(report_dir)],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        events = [report_dir / "logs" / f"agent-{i:03d}.events.jsonl" for i in range(1, vehicles + 1)]
+        deadline = time.monotonic() + 90.0
+        while not all(f.is_file() and '"event": "phase"' in f.read_text(errors="replace") for f in events):
+            assert demo.poll() is None and time.monotonic() < deadline, "the fleet never took off"
+            time.sleep(0.1)
+        demo.send_signal(signal.SIGINT)
+        _, stderr = demo.communicate(timeout=60.0)
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    assert demo.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    summary = json.loads((report_dir / "summary.json").read_text())
+    assert summary["outcome"] == "failed"
+    assert summary["reason"] == f"stopped by the user: 0 of {vehicles} committed"
+    assert json.loads((report_dir / "sitl.json").read_text())["ended"] == "stopped by the user"
+    assert (report_dir / "events.jsonl").stat().st_size > 0
+    assert not _processes_mentioning(f"--gcs-port {base} ")
