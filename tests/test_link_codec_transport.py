@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import os
 
 import pytest
 
@@ -63,6 +64,31 @@ def test_serial_without_pyserial_asyncio_is_a_clear_error():
     else:
         with pytest.raises(LinkError):
             asyncio.run(open_transport("serial:/dev/ttyDOESNOTEXIST:57600"))
+
+
+@pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pseudo-terminal")
+def test_serial_url_carries_mavlink_both_ways_over_a_pty():
+    """The companion end opens a serial URL; the autopilot end is the pty's master."""
+    pytest.importorskip("serial_asyncio")
+
+    async def go():
+        master, slave = os.openpty()
+        try:
+            link = await open_transport(f"serial:{os.ttyname(slave)}:921600")
+            autopilot = Codec(1, 1)
+            os.write(master, autopilot.encode(heartbeat()))
+            received = Codec().decode(await asyncio.wait_for(link.recv(), 5.0))
+            assert [(m.get_type(), m.get_srcSystem()) for m in received] == [("HEARTBEAT", 1)]
+            link.send(Codec(1, 191).encode(mavlink.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3)))
+            loop = asyncio.get_running_loop()
+            answer = await asyncio.wait_for(loop.run_in_executor(None, os.read, master, 1024), 5.0)
+            assert [(m.get_type(), m.get_srcComponent()) for m in autopilot.decode(answer)] == [("HEARTBEAT", 191)]
+            link.close()
+        finally:
+            os.close(master)
+            os.close(slave)
+
+    asyncio.run(go())
 
 
 def test_memory_transport_drop_and_delay_hooks():
