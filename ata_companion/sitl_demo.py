@@ -12,7 +12,8 @@ Processes and ports for N aircraft and a base port P (chosen free unless ``--bas
     ata-companion run  x N    aircraft i (system id i+1) on udpin 127.0.0.1:P+1+i,
                               its radar on udpin 127.0.0.1:P+1+N+i
     ata-companion trigger     once, udpout 127.0.0.1:P
-    this process              udpout 127.0.0.1:P (tracks at 1 Hz of simulated time)
+    this process              udpout 127.0.0.1:P (tracks at 1 Hz of simulated time; under
+                              ``--speedup auto`` also the simulator's rate, SIM_SPEEDUP)
 
 Exit status: 0 allocated, 1 not allocated (or a child failed), 2 a usage error.
 """
@@ -24,7 +25,6 @@ import asyncio
 import contextlib
 import json
 import math
-import os
 import signal
 import socket
 import statistics
@@ -35,12 +35,12 @@ from pathlib import Path
 from typing import Any
 
 from ata_companion import lockstep, report
+from ata_companion import sitl_demo_pace as pace
 from ata_companion.core import plan
 from ata_companion.errors import AtaError, ConfigError
 from ata_companion.link.translate import LocalFrame
 from ata_companion.mission import Mission, load_mission
 from ata_companion.sitl_demo_events import EventFile, FleetRecord, agent_log_phase_walls
-from ata_companion import sitl_demo_pace as pace
 from ata_companion.sitl_demo_gcs import GcsTracker
 from ata_companion.sitl_demo_procs import Child, ProcessGroup
 from ata_companion.sitl_demo_progress import ProgressLine, Schedule

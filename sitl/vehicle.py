@@ -494,7 +494,6 @@ class Vehicle:
         return _clamp(alt_m - self.alt_m, -climb, climb)
 
     def _integrate_altitude(self, now_s: float, dt_s: float, climb_m_s: float) -> None:
-        p = self.profile
         if not self.armed:
             climb_m_s = 0.0 if self.on_ground else -COPTER_DESCENT_M_S * 4
         up = PLANE_CLIMB_M_S if self._fixed_wing else COPTER_CLIMB_M_S

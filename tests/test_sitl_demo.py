@@ -18,7 +18,6 @@ from pathlib import Path
 
 import pytest
 
-from ata_companion import sitl_demo
 from ata_companion.sitl_demo_events import FleetRecord, to_lockstep_event
 
 ROOT = Path(__file__).resolve().parents[1]
