@@ -192,6 +192,7 @@ def _ata(node: _Node, sensors: SensorModel) -> AtaParams:
         measure_fraction=node.number("measure_fraction", low=0.0, high=0.9, default=defaults.measure_fraction),
         polish_gain_1_s=node.number("polish_gain_1_s", low=0.0, high=3.0, default=defaults.polish_gain_1_s),
         polish_gain_end=node.number("polish_gain_end", low=0.0, high=1.0, default=defaults.polish_gain_end),
+        polish_gain_end_span=node.number("polish_gain_end_span", low=0.0, high=1.0, default=defaults.polish_gain_end_span),
         gap_filter_s=node.number("gap_filter_s", low=0.0, default=defaults.gap_filter_s),
         control_period_s=node.number("control_period_s", low=0.01, high=1.0, default=defaults.control_period_s),
     )

@@ -494,13 +494,18 @@ class AtaMachine:
         """The polish gain, lowered linearly to ``polish_gain_end`` of itself over the window.
 
         A high gain removes the chatter and the long-wave error fast; a low one lets less
-        radar noise through into the spacing that the n estimate then measures.
+        radar noise through into the spacing that the n estimate then measures. With both
+        second neighbours in range the law is about five times stiffer on long waves, so it
+        ends lower, at ``polish_gain_end_span`` (measured with noise: n = 128 on 8.2 km needed
+        0.05 to decide; n = 96, whose second neighbours are out of range, needed 0.15).
         """
         current = self.plan
         progress = (now_s - current.t_polish_s) / max(1e-9, current.t_check_s - current.t_polish_s)
         progress = min(1.0, max(0.0, progress))
-        end = self.mission.ata.polish_gain_end
-        return self.mission.ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
+        ata = self.mission.ata
+        spans = math.isfinite(self._filters[2].gap_m) and math.isfinite(self._filters[3].gap_m)
+        end = ata.polish_gain_end_span if spans else ata.polish_gain_end
+        return ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
 
     def _slot_s(self, now_s: float) -> float:
         curve = self._station_curve

@@ -74,9 +74,10 @@ def polish_window_s(spec: MissionSpec, length_m: float) -> float:
     n = L_k / d_min, so the polish lasts at least ``polish_decay`` e-folds of that mode at
     the schedule's mean gain: ~ L_k^2, but at most ``max_polish_fraction`` of Lemma 2's
     window, so the long first curves of an unknown fleet (mostly too long for it) do not
-    cost hours. Measured at n = 128 on 8.2 km with noise (gain ending at 0.15 of itself):
-    half of Lemma 2's window left every aircraft unsure of n; 1.0x of it, 3 of 128; 1.44x,
-    none for one seed but 27 for another, which the gain ending at 0.05 brought to none.
+    cost hours. Measured at n = 128 on 8.2 km with noise: half of Lemma 2's window left
+    every aircraft unsure of n; 1.0x of it, 3 of 128; 1.44x, none for one seed, 27 for
+    another (which the lower end gain with second neighbours, ``polish_gain_end_span``,
+    brought to none).
     """
     ata = spec.ata
     mean_gain_1_s = ata.polish_gain_1_s * (1.0 + ata.polish_gain_end) / 2.0
