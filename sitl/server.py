@@ -47,6 +47,7 @@ from sitl.vehicle import (
     Timing,
     Vehicle,
     VehicleLimits,
+    param_name,
 )
 from sitl.world import AirframeParams, FleetDynamics, GpsModel, Radar, WindModel, scatter
 
@@ -123,11 +124,6 @@ class _Endpoint(asyncio.DatagramProtocol):
         # Nobody listening on a companion port yet (ICMP port unreachable): as a real
         # autopilot, keep talking into the void.
         pass
-
-
-def _param_name(param_id: str | bytes) -> str:
-    name = param_id if isinstance(param_id, str) else param_id.decode("ascii", "replace")
-    return name.rstrip("\x00")
 
 
 def _parser() -> mavlink.MAVLink:
@@ -416,7 +412,7 @@ class SitlServer:
         for msg in messages:
             if msg.get_type() == "BAD_DATA":
                 continue
-            if msg.get_type() == "PARAM_SET" and _param_name(msg.param_id) == SPEEDUP_PARAM:
+            if msg.get_type() == "PARAM_SET" and param_name(msg.param_id) == SPEEDUP_PARAM:
                 self._on_set_speedup(msg)
                 continue
             target = getattr(msg, "target_system", None)

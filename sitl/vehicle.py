@@ -221,6 +221,12 @@ def ned_yaw_to_enu_heading(yaw_rad: float) -> float:
     return (math.pi / 2.0 - yaw_rad) % (2.0 * math.pi)
 
 
+def param_name(param_id: str | bytes) -> str:
+    """A PARAM_* message's ``param_id`` as text: pymavlink gives str or bytes, NUL-padded."""
+    name = param_id if isinstance(param_id, str) else param_id.decode("ascii", "replace")
+    return name.rstrip("\x00")
+
+
 class Vehicle:
     """The autopilot of one aircraft (system id ``system_id``, component 1)."""
 
@@ -1050,8 +1056,7 @@ class Vehicle:
 
     def _on_param_request_read(self, msg, link, now_s):
         names = list(self.params)
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
-        name = name.rstrip("\x00")
+        name = param_name(msg.param_id)
         if msg.param_index >= 0:
             if msg.param_index >= len(names):
                 return []
@@ -1061,8 +1066,7 @@ class Vehicle:
         return [self._param_value(names.index(name), name)]
 
     def _on_param_set(self, msg, link, now_s):
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
-        name = name.rstrip("\x00")
+        name = param_name(msg.param_id)
         if name not in self.params:
             return []
         ptype = self.params[name][1]
