@@ -7,6 +7,7 @@ simulated seconds) and flown at 20x, so the whole run takes a quarter of a minut
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -14,6 +15,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -141,28 +143,39 @@ def test_agent_records_map_to_the_lockstep_shape() -> None:
     assert failed[1].reason.startswith("could not take control") and failed[1].t_s == pytest.approx(31.0)
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
-def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
-    vehicles = 3
+@contextlib.contextmanager
+def _tiny_demo(report_dir: Path, vehicles: int) -> Iterator[tuple[subprocess.Popen, int]]:
+    """The tiny mission's demo at 5x on a free port range; killed on the way out if still running."""
     base = _free_base_port(1 + 2 * vehicles)
-    report_dir = tmp_path / "report"
     demo = subprocess.Popen(
         [sys.executable, "-m", "ata_companion.cli", "--sitl", "--config", str(TINY), "--vehicles", str(vehicles),
          "--speedup", "5", "--base-port", str(base), "--report", str(report_dir)],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
     try:
-        sitl_log = report_dir / "logs" / "sitl.log"
-        deadline = time.monotonic() + 60.0
-        while not (sitl_log.is_file() and "GCS socket" in sitl_log.read_text(errors="replace")):
-            assert demo.poll() is None and time.monotonic() < deadline, "the simulator never came up"
-            time.sleep(0.1)
-        assert _processes_mentioning(f"--gcs-port {base} ")  # the children are there ...
-        demo.send_signal(signal.SIGINT)
-        _, stderr = demo.communicate(timeout=30.0)
+        yield demo, base
     finally:
         if demo.poll() is None:
             demo.kill()
+
+
+def _wait_for(demo: subprocess.Popen, ready: Callable[[], bool], what: str, within_s: float) -> None:
+    deadline = time.monotonic() + within_s
+    while not ready():
+        assert demo.poll() is None and time.monotonic() < deadline, what
+        time.sleep(0.1)
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
+def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
+    report_dir = tmp_path / "report"
+    sitl_log = report_dir / "logs" / "sitl.log"
+    with _tiny_demo(report_dir, 3) as (demo, base):
+        _wait_for(demo, lambda: sitl_log.is_file() and "GCS socket" in sitl_log.read_text(errors="replace"),
+                  "the simulator never came up", 60.0)
+        assert _processes_mentioning(f"--gcs-port {base} ")  # the children are there ...
+        demo.send_signal(signal.SIGINT)
+        _, stderr = demo.communicate(timeout=30.0)
     assert demo.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert not _processes_mentioning(f"--gcs-port {base} ")  # ... and gone with the demo
@@ -172,24 +185,13 @@ def test_ctrl_c_stops_every_child(tmp_path: Path) -> None:
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="the orphan check reads /proc")
 def test_ctrl_c_in_flight_leaves_a_partial_report(tmp_path: Path) -> None:
     vehicles = 3
-    base = _free_base_port(1 + 2 * vehicles)
     report_dir = tmp_path / "report"
-    demo = subprocess.Popen(
-        [sys.executable, "-m", "ata_companion.cli", "--sitl", "--config", str(TINY), "--vehicles", str(vehicles),
-         "--speedup", "5", "--base-port", str(base), "--report", str(report_dir)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )
-    try:
-        events = [report_dir / "logs" / f"agent-{i:03d}.events.jsonl" for i in range(1, vehicles + 1)]
-        deadline = time.monotonic() + 90.0
-        while not all(f.is_file() and '"event": "phase"' in f.read_text(errors="replace") for f in events):
-            assert demo.poll() is None and time.monotonic() < deadline, "the fleet never took off"
-            time.sleep(0.1)
+    events = [report_dir / "logs" / f"agent-{i:03d}.events.jsonl" for i in range(1, vehicles + 1)]
+    with _tiny_demo(report_dir, vehicles) as (demo, base):
+        _wait_for(demo, lambda: all(f.is_file() and '"event": "phase"' in f.read_text(errors="replace") for f in events),
+                  "the fleet never took off", 90.0)
         demo.send_signal(signal.SIGINT)
         _, stderr = demo.communicate(timeout=60.0)
-    finally:
-        if demo.poll() is None:
-            demo.kill()
     assert demo.returncode == 130, stderr
     assert "Traceback" not in stderr
     summary = json.loads((report_dir / "summary.json").read_text())
