@@ -219,7 +219,7 @@ class _Demo:
         self.wall: dict[str, float] = {}
         self._next_cpu_sample_s = 0.0
         self._pace = pace.PaceController(options.speedup) if options.adaptive and math.isfinite(options.speedup) else None
-        self._cpu = pace.CpuMeter() if self._pace is not None else None
+        self._cpu: pace.CpuMeter | None = None  # started with the flight, not the start-up
         self._next_pace_s = 0.0
         self.speedups: list[tuple[float, float]] = [] if self._pace is None else [(0.0, options.speedup)]  # (wall s, rate)
 
@@ -344,16 +344,19 @@ class _Demo:
 
     def _adjust_pace(self) -> None:
         """Under ``--speedup auto``, a new rate for the simulator every ``PACE_PERIOD_WALL_S``."""
-        if self._pace is None or self._cpu is None or not self._cpu.available:
+        if self._pace is None:
             return
         now = time.monotonic()
-        if now < self._next_pace_s:
+        if self._cpu is None:
+            self._cpu = pace.CpuMeter()
+            self._next_pace_s = now + pace.PACE_PERIOD_WALL_S
             return
-        first = self._next_pace_s == 0.0
+        if not self._cpu.available or now < self._next_pace_s:
+            return
         self._next_pace_s = now + pace.PACE_PERIOD_WALL_S
         busy = self._cpu.busy_fraction()
-        if first or busy is None:
-            return  # the first reading spans the start-up, not the flight
+        if busy is None:
+            return
         wanted = self._pace.update(busy)
         if wanted is not None:
             self.tracker.set_speedup(wanted)
