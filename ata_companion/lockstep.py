@@ -280,6 +280,7 @@ def _event(vehicle: int, out: object) -> dict[str, Any]:
             "n_raw": None if out.n_estimate_raw is None else round(out.n_estimate_raw, 4),
             "index": out.index_on_curve,
             "subtask": out.subtask_id,
+            "curve_too_long": out.curve_too_long,
         }
     if isinstance(out, CheckResult):
         return base | {
@@ -288,6 +289,8 @@ def _event(vehicle: int, out: object) -> dict[str, Any]:
             "established": out.established,
             "counter": out.counter,
             "reason": out.reason,
+            "recheck": out.recheck,
+            "next_length_m": None if out.next_length_m is None else round(out.next_length_m, 3),
         }
     if isinstance(out, Assigned):
         return base | {"event": "assigned", "iteration": out.iteration, "subtask": out.subtask_id, "rank": out.rank, "members": out.members}
@@ -318,10 +321,4 @@ def _scatter_area(mission: Mission) -> np.ndarray:
 
 def _time_limit_s(spec: MissionSpec, bound_s: float) -> float:
     """Long enough for every allowed iteration plus the flight to station, never past (6)."""
-    total = 0.0
-    for k, length in enumerate(plan.schedule_m(spec)):
-        curve_plan = plan.plan_iteration(spec, k, length, total)
-        if curve_plan is None:
-            break
-        total = curve_plan.t_end_s
-    return min(bound_s, total + 2.0 * plan.transit_window_s(spec) + 600.0)
+    return min(bound_s, plan.longest_run_s(spec) + 2.0 * plan.transit_window_s(spec) + 600.0)

@@ -145,12 +145,15 @@ def _draw_curve(ax, curve: ClosedCurve, style: str, label: str) -> None:
 
 
 def _curves_by_iteration(mission: Mission, events: Sequence[Mapping[str, Any]]) -> dict[int, ClosedCurve]:
-    """Recompute each curve flown from the mission (the plan is a pure function of it)."""
+    """Recompute each curve flown from the mission and the next lengths the checks reported."""
     spec = mission.spec
     iterations = sorted({int(e["iteration"]) for e in events if e.get("event") == "phase" and e.get("to") == "transit"})
+    chosen = {int(e["iteration"]) + 1: float(e["next_length_m"])
+              for e in events if e.get("event") == "check" and e.get("next_length_m") is not None}
     out: dict[int, ClosedCurve] = {}
     length = plan.first_length_m(spec)
     for k in range(max(iterations, default=-1) + 1):
+        length = chosen.get(k, length)
         curve = plan.curve_for(spec, length)
         if curve is None:
             break

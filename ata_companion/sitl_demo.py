@@ -363,6 +363,8 @@ class _Demo:
             self.speedups.append((round(self._elapsed(), 1), round(wanted, 2)))
 
     def _status(self, t_s: float | None) -> str:
+        for k, length_m in self.fleet.next_lengths.items():
+            self.schedule.note_length(k, length_m)
         return ProgressLine.format(t_s=t_s, speedup=self.tracker.speedup(), iteration=self.fleet.iteration(),
                                    phases=self.fleet.phases(), schedule=self.schedule)
 

@@ -118,6 +118,7 @@ class FleetRecord:
     def __init__(self, vehicles: int) -> None:
         self.vehicles = vehicles
         self._aircraft = {sysid: _Aircraft() for sysid in range(1, vehicles + 1)}
+        self.next_lengths: dict[int, float] = {}  # iteration -> its curve length, as the agents chose it
 
     def add(self, system_id: int, record: dict[str, Any]) -> None:
         aircraft = self._aircraft[system_id]
@@ -132,6 +133,8 @@ class FleetRecord:
         elif kind == "phase":
             aircraft.phase = str(record.get("new"))
             aircraft.iteration = int(record.get("iteration") or 0)
+        elif kind == "check" and record.get("next_length_m") is not None:
+            self.next_lengths[int(record.get("iteration") or 0) + 1] = float(record["next_length_m"])
         elif kind in ("assigned", "failed") and aircraft.final is None:
             aircraft.final = record
             if kind == "failed" and record.get("iteration") is None:

@@ -17,28 +17,43 @@ from ata_companion.core.config import MissionSpec
 
 __all__ = ["ProgressLine", "Schedule"]
 
-PHASE_ORDER = ("waiting", "transit", "spacing", "polish", "check_grown", "check_hold", "to_subtask", "on_station", "failed")
-_SHORT = {"check_grown": "check", "check_hold": "hold", "to_subtask": "to_task", "on_station": "station"}
+PHASE_ORDER = ("waiting", "transit", "spacing", "polish", "check_grown", "check_hold", "recheck_grown", "recheck_inner",
+               "recheck_hold", "to_subtask", "on_station", "failed")
+_SHORT = {"check_grown": "check", "check_hold": "hold", "recheck_grown": "recheck", "recheck_inner": "inner",
+          "recheck_hold": "rehold", "to_subtask": "to_task", "on_station": "station"}
 
 
 class Schedule:
-    """The fleet's plan, iteration by iteration, in seconds from t0 (curves built on demand)."""
+    """The fleet's plan, iteration by iteration, in seconds from t0 (curves built on demand).
+
+    Which curve follows a failed check is only known once the agents say so (a recheck may
+    fly the same curve again): until then the shorter one is assumed.
+    """
 
     def __init__(self, spec: MissionSpec) -> None:
         self.spec = spec
         self._plans: list[plan.CurvePlan | None] = []
+        self._lengths: dict[int, float] = {}
+
+    def note_length(self, k: int, length_m: float) -> None:
+        """The agents reported iteration k's curve: replan from there if it was assumed otherwise."""
+        self._lengths[k] = length_m
+        if k < len(self._plans) and (self._plans[k] is None or self._plans[k].length_m != length_m):
+            del self._plans[k:]
 
     def iteration(self, k: int) -> plan.CurvePlan | None:
         while len(self._plans) <= k:
             if self._plans and self._plans[-1] is None:
                 return None
+            index = len(self._plans)
             if not self._plans:
                 length_m, start_s = plan.first_length_m(self.spec), 0.0
             else:
                 previous = self._plans[-1]
                 assert previous is not None
-                length_m, start_s = plan.next_length_m(self.spec, previous.length_m), previous.t_end_s
-            self._plans.append(plan.plan_iteration(self.spec, len(self._plans), length_m, start_s))
+                length_m = self._lengths.get(index, plan.next_length_m(self.spec, previous.length_m))
+                start_s = previous.t_retry_s
+            self._plans.append(plan.plan_iteration(self.spec, index, length_m, start_s))
         return self._plans[k]
 
     def check_end_s(self, k: int) -> float | None:
@@ -52,14 +67,8 @@ class Schedule:
 
     def time_limit_s(self) -> float:
         """Every allowed iteration, the flight to station and a margin; never past the bound (6)."""
-        total = 0.0
-        for k in range(self.spec.ata.max_iterations):
-            p = self.iteration(k)
-            if p is None:
-                break
-            total = p.t_end_s
         bound = plan.paper_bound_s(self.spec)
-        return min(bound, total + 2.0 * plan.transit_window_s(self.spec) + 600.0)
+        return min(bound, plan.longest_run_s(self.spec) + 2.0 * plan.transit_window_s(self.spec) + 600.0)
 
 
 def _clock(seconds: float) -> str:

@@ -171,6 +171,30 @@ def test_grown_curve_length_convex(rho):
     assert np.all(cross < 0.0)  # outside = right of a ccw curve
 
 
+def test_inner_curve_is_admissible_inside_and_within_reach():
+    """Q''_k of the recheck: flown the other way, at least rho inside Q_k, never out of reach."""
+    base = geometry.largest_admissible_curve(RECT, TURN_RADIUS_M, MARGIN_M, GROW_M, 1)
+    inner = geometry.inner_curve(base, GROW_M, TURN_RADIUS_M, reach_m=120.0)
+    assert inner is not None
+    assert inner.direction == -base.direction
+    assert base.polygon.contains(inner.polygon)
+    assert_admissible(inner, TURN_RADIUS_M)
+    _, cross = base.project_many(inner.vertices_m[:, 0], inner.vertices_m[:, 1])
+    assert np.abs(cross).min() >= GROW_M - 0.5
+    assert base.polygon.exterior.hausdorff_distance(inner.polygon.exterior) <= 120.0
+    # Where Q_k's corners are tight the inner curve lies farther in than rho: a tighter
+    # reach than that leaves no inner curve.
+    assert np.abs(cross).max() > GROW_M + 5.0
+    assert geometry.inner_curve(base, GROW_M, TURN_RADIUS_M, reach_m=GROW_M + 1.0) is None
+
+
+def test_a_curve_too_small_for_an_inner_curve_has_none():
+    small = ClosedCurve.from_polygon(geometry.circle((0.0, 0.0), 1.5 * TURN_RADIUS_M), direction=1)
+    assert geometry.inner_curve(small, GROW_M, TURN_RADIUS_M, reach_m=150.0) is None
+    with pytest.raises(ValueError, match="rho_m"):
+        geometry.inner_curve(small, 0.0, TURN_RADIUS_M, reach_m=150.0)
+
+
 def test_racetrack_and_circle():
     pts = geometry.racetrack((100.0, 50.0), 500.0, 140.0, math.pi / 2)
     curve = ClosedCurve.from_polygon(pts, 1)

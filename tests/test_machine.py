@@ -110,6 +110,66 @@ def test_one_abstention_makes_the_whole_fleet_retry(monkeypatch: pytest.MonkeyPa
     assert run.summary["iterations"] == 2
 
 
+def _force_abstentions(monkeypatch: pytest.MonkeyPatch, curve_too_long: list[bool]) -> None:
+    """The first aircraft to decide on curve 0 abstain, of the given kinds, one each."""
+    original = AtaMachine._make_decision
+    forced: dict[int, bool] = {}
+
+    def decide(self: AtaMachine, t_s: float) -> Decision:
+        decision = original(self, t_s)
+        if self.iteration == 0 and (id(self) in forced or len(forced) < len(curve_too_long)):
+            kind = forced.setdefault(id(self), curve_too_long[len(forced)])
+            return Decision(t_s=t_s, iteration=0, abstained=True, reason="forced for the test", curve_too_long=kind)
+        return decision
+
+    monkeypatch.setattr(AtaMachine, "_make_decision", decide)
+
+
+def _recheck(run: lockstep.Run) -> tuple[list[dict], dict[str, int]]:
+    rechecks = [e for e in run.events if e["event"] == "check" and e["recheck"]]
+    phases: dict[str, int] = {}
+    for e in run.events:
+        if e["event"] == "phase" and e["to"].startswith("recheck"):
+            phases[e["to"]] = phases.get(e["to"], 0) + 1
+    return rechecks, phases
+
+
+def test_an_aircraft_only_unsure_of_n_makes_the_fleet_fly_the_same_curve_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Shrinking a curve that was only noisy crowds the fleet: the recheck keeps its length."""
+    from ata_companion.core import plan
+
+    _force_abstentions(monkeypatch, [False])
+    mission = load_mission(MONTEREY)
+    first_m = plan.first_length_m(mission.spec)
+    assert plan.inner_for(mission.spec, first_m) is not None
+    run = lockstep.simulate(mission, 24, seed=2)
+    rechecks, phases = _recheck(run)
+    assert phases == {"recheck_inner": 1, "recheck_grown": 23}
+    assert len(rechecks) == 24
+    assert all(e["next_length_m"] == pytest.approx(first_m, abs=1e-3) for e in rechecks)
+    assert all(e["counter"] == 0 for e in rechecks)
+    assert run.summary["outcome"] == "allocated" and run.summary["correct"], run.summary
+    assert run.summary["iterations"] == 2
+
+
+def test_a_neighbour_out_of_range_anywhere_makes_the_whole_fleet_shrink(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The one holding Q_k is seen by every aircraft off it, decided or only unsure, so all shrink."""
+    from ata_companion.core import plan
+
+    _force_abstentions(monkeypatch, [False, True])
+    mission = load_mission(MONTEREY)
+    shorter_m = plan.next_length_m(mission.spec, plan.first_length_m(mission.spec))
+    run = lockstep.simulate(mission, 24, seed=2)
+    rechecks, phases = _recheck(run)
+    assert phases == {"recheck_inner": 1, "recheck_hold": 1, "recheck_grown": 22}
+    assert len(rechecks) == 24
+    assert all(e["next_length_m"] == pytest.approx(shorter_m, abs=1e-3) for e in rechecks)
+    counted = [e for e in rechecks if e["counter"] > 0]
+    assert len(counted) == 23, "every aircraft off Q_k must have counted the one holding it"
+    assert run.summary["outcome"] == "allocated" and run.summary["correct"], run.summary
+    assert run.summary["iterations"] == 2
+
+
 @pytest.mark.parametrize("seed", [1, 2])
 def test_noisy_runs_never_allocate_wrongly(seed: int) -> None:
     mission = with_ata(load_mission(MONTEREY), fleet_size_hint=8)

@@ -34,9 +34,25 @@ def test_windows_follow_lemmas_1_and_2() -> None:
     assert p.t_spacing_s >= lemma_1
     lemma_2 = p.curve.length_m / ((spec.vehicle.speed_up_factor - 1) * v_f)
     assert p.t_polish_s - p.t_spacing_s == pytest.approx(lemma_2)
-    assert p.t_measure_s < p.t_check_s < p.t_count_s < p.t_end_s
+    assert p.t_measure_s < p.t_check_s < p.t_count_s < p.t_end_s < p.t_recount_s < p.t_retry_s
     # Counting starts only when every decided aircraft can have reached Q'_k.
     assert p.t_count_s - p.t_check_s >= (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
+
+
+def test_a_curve_with_no_inner_curve_is_not_rechecked() -> None:
+    spec = load_mission(MONTEREY).spec
+    first = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    second = plan.plan_iteration(spec, 1, plan.next_length_m(spec, first.length_m), first.t_retry_s)
+    assert first.inner is not None and first.t_retry_s > first.t_end_s
+    assert second.inner is None and second.t_retry_s == second.t_recount_s == second.t_end_s
+
+
+def test_the_longest_run_covers_the_same_curve_flown_again_every_time() -> None:
+    spec = load_mission(MONTEREY).spec
+    start = 0.0
+    for k in range(spec.ata.max_iterations):
+        start = plan.plan_iteration(spec, k, plan.first_length_m(spec), start).t_retry_s
+    assert plan.longest_run_s(spec) == pytest.approx(start)
 
 
 def test_grow_distance_defaults_to_half_the_radar_range() -> None:
@@ -62,9 +78,9 @@ def _schedule(spec, n: int) -> tuple[int, float]:
         p = plan.plan_iteration(spec, k, length, elapsed)
         if p is None:
             break
-        elapsed = p.t_end_s
         if length <= n * spec.sensors.radar_range_m * spec.ata.spacing_limit_fraction:
-            return k + 1, elapsed
+            return k + 1, p.t_end_s
+        elapsed = p.t_retry_s  # a failed check, then its recheck where there is one
         length = plan.next_length_m(spec, length)
     return -1, elapsed
 
@@ -77,7 +93,9 @@ def test_geometric_schedule_needs_a_few_curves_where_the_paper_needs_dozens() ->
     curves_geometric, time_geometric = _schedule(geometric, 32)
     curves_paper, time_paper = _schedule(paper, 32)
     assert curves_geometric <= 3
-    assert time_geometric < 2.5 * 3600  # 2.4 h: the 15 km first curve polishes for 1.5x Lemma 2's window
+    # 2.8 h: the 15 km first curve polishes for 1.5x Lemma 2's window, and each failed curve
+    # is rechecked (one more lap of Q'_k) before the fleet shrinks it.
+    assert time_geometric < 3.0 * 3600
     assert curves_paper > 60
     assert time_paper > 24 * 3600
 

@@ -222,6 +222,25 @@ def grown_curve(curve: ClosedCurve, rho_m: float) -> ClosedCurve:
     return ClosedCurve.from_polygon(grown, curve.direction, spacing_m=curve.spacing_m)
 
 
+def inner_curve(curve: ClosedCurve, rho_m: float, turn_radius_m: float, reach_m: float) -> ClosedCurve | None:
+    """Q''_k of the recheck: Q's region eroded by ``rho_m`` and re-opened with the turn radius.
+
+    Flown the other way round, like Q'_k. Convex corners keep a radius >= ``turn_radius_m``
+    (the opening), concave ones only grow, so the curve is admissible. None when the region
+    vanishes, splits, or leaves a stretch of Q farther than ``reach_m`` from the inner curve:
+    an aircraft on it must pass within radar range of every point of Q.
+    """
+    if rho_m <= 0.0:
+        raise ValueError(f"rho_m must be positive, got {rho_m}")
+    eroded = _buffer(_buffer(curve.polygon, -(rho_m + turn_radius_m * _RADIUS_SLACK)), turn_radius_m * _RADIUS_SLACK)
+    if not isinstance(eroded, Polygon) or eroded.is_empty or eroded.area <= 0.0:
+        return None
+    inner = Polygon(eroded.exterior)
+    if curve.polygon.exterior.hausdorff_distance(inner.exterior) > reach_m:
+        return None
+    return ClosedCurve.from_polygon(inner, -curve.direction, spacing_m=curve.spacing_m)
+
+
 def _arc_steps(radius_m: float, sweep_rad: float, max_chord_m: float) -> int:
     return max(8, math.ceil(radius_m * abs(sweep_rad) / max_chord_m))
 

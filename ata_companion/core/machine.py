@@ -14,6 +14,10 @@ only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the w
     check_grown Step 4, decided: fly the grown curve Q'_k the other way and count aircraft
                 still moving along Q_k from the common count start
     check_hold  Step 4, abstained: keep flying Q_k at v_f, which is what tells the others
+    recheck_*   after a failed check only: was the curve too long, or was it noise? Aircraft
+                whose neighbour was out of range hold Q_k (``recheck_hold``), those only unsure
+                of n fly the inner curve Q''_k the other way (``recheck_inner``), the decided
+                ones stay on Q'_k (``recheck_grown``); everyone off Q_k counts traffic on it
     to_subtask  the check passed: fly to the subtask trajectory and take the rank's slot
     on_station  in the slot (the null subtask holds on Q'_k)
     failed      the common "cannot allocate" outcome: keep flying the last curve
@@ -28,8 +32,11 @@ Rules that make the fleet agree without talking:
   in Step 4. So ambiguity turns into a common retry, never into a silent wrong allocation.
 - Intervals on the curve are half-open ([C_i d, C_{i+1} d)), so a boundary aircraft belongs
   to exactly one subtask.
-- After a failed check every aircraft moves to the same next curve (``next_length_m``); when
-  that curve is inadmissible or the iteration cap is reached, every aircraft fails the same way.
+- After a failed check every aircraft moves to the same next curve: a shorter one
+  (``next_length_m``) if anyone saw a neighbour out of radar range, which the recheck makes
+  common knowledge, else the same one again, since shrinking a curve that was only noisy
+  crowds the fleet. When the next curve is inadmissible or the iteration cap is reached,
+  every aircraft fails the same way.
 """
 
 from __future__ import annotations
@@ -65,6 +72,9 @@ SPACING = "spacing"
 POLISH = "polish"
 CHECK_GROWN = "check_grown"
 CHECK_HOLD = "check_hold"
+RECHECK_GROWN = "recheck_grown"
+RECHECK_INNER = "recheck_inner"
+RECHECK_HOLD = "recheck_hold"
 TO_SUBTASK = "to_subtask"
 ON_STATION = "on_station"
 FAILED = "failed"
@@ -74,8 +84,11 @@ TRANSITIONS: dict[str, frozenset[str]] = {
     TRANSIT: frozenset({SPACING, FAILED}),
     SPACING: frozenset({POLISH}),
     POLISH: frozenset({CHECK_GROWN, CHECK_HOLD}),
-    CHECK_GROWN: frozenset({TO_SUBTASK, ON_STATION, TRANSIT, FAILED}),
-    CHECK_HOLD: frozenset({TRANSIT, FAILED}),
+    CHECK_GROWN: frozenset({TO_SUBTASK, ON_STATION, RECHECK_GROWN, TRANSIT, FAILED}),
+    CHECK_HOLD: frozenset({RECHECK_INNER, RECHECK_HOLD, TRANSIT, FAILED}),
+    RECHECK_GROWN: frozenset({TRANSIT, FAILED}),
+    RECHECK_INNER: frozenset({TRANSIT, FAILED}),
+    RECHECK_HOLD: frozenset({TRANSIT, FAILED}),
     TO_SUBTASK: frozenset({ON_STATION}),
     ON_STATION: frozenset(),
     FAILED: frozenset(),
@@ -146,6 +159,7 @@ class AtaMachine:
         self._tracks: list[tuple[float, float, float, int]] = []  # (x_m, y_m, s_m, hits) on Q_k
         self._last_scan_t_s: float | None = None
         self._decided = False
+        self._saw_curve_too_long = False
         self._station_curve: ClosedCurve | None = None
         self._station_t_s = 0.0
         self._station_speed_m_s = mission.vehicle.cruise_speed_m_s
@@ -179,6 +193,8 @@ class AtaMachine:
         if self.phase in (SPACING, POLISH, CHECK_HOLD):
             self._update_gaps(scan.t_s, x0, y0, xs, ys, own.speed_m_s)
         elif self.phase == CHECK_GROWN and scan.t_s >= self.plan.t_count_s:
+            self._count_traffic(scan.t_s, xs, ys)
+        elif self.phase in (RECHECK_GROWN, RECHECK_INNER) and scan.t_s >= self.plan.t_recount_s:
             self._count_traffic(scan.t_s, xs, ys)
 
     def _update_gaps(self, t_s: float, x0: float, y0: float, xs: list[float], ys: list[float], own_speed: float) -> None:
@@ -299,6 +315,9 @@ class AtaMachine:
         if self.phase in (CHECK_GROWN, CHECK_HOLD) and now_s >= current.t_end_s:
             self._conclude_check(current.t_end_s)
             return True
+        if self.phase in (RECHECK_GROWN, RECHECK_INNER, RECHECK_HOLD) and now_s >= current.t_retry_s:
+            self._conclude_recheck(current.t_retry_s)
+            return True
         if self.phase == TO_SUBTASK and self._in_slot(now_s):
             self._transition(ON_STATION, now_s, "in the slot on the subtask trajectory")
             return True
@@ -317,9 +336,8 @@ class AtaMachine:
         self.plan = new_plan
         self._length_m = length_m
         self._decided = False
-        self._check_counter = 0
-        self._tracks = []
-        self._last_scan_t_s = None
+        self._saw_curve_too_long = False
+        self._reset_counter()
         self._position = _AlongTrackSmoother()
         for gap_filter in self._filters:
             gap_filter.update(t_start_s, math.inf, 0.0, 0.0)
@@ -331,6 +349,7 @@ class AtaMachine:
         decision = self._make_decision(t_s)
         self._outputs.append(decision)
         self._decided = not decision.abstained
+        self._saw_curve_too_long = decision.curve_too_long
         if self._decided:
             self.subtask_id = decision.subtask_id
             self._route = self._route_to(self.plan.grown)
@@ -351,7 +370,7 @@ class AtaMachine:
             self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m
         )
         if not estimate.trusted:
-            return abstain(estimate.reason, n_estimate_raw=estimate.raw)
+            return abstain(estimate.reason, n_estimate_raw=estimate.raw, curve_too_long=estimate.curve_too_long)
         n = estimate.n
         l_c = self._position.estimate(t_s)
         if l_c is None:
@@ -400,12 +419,53 @@ class AtaMachine:
             reason = f"saw {self._check_counter} aircraft still on Q_k"
         else:
             reason = "nobody left on Q_k: the equal-distance condition holds"
-        self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason))
         if established:
+            self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason))
             self._assign(t_s)
             return
+        if current.inner is None or self.iteration + 1 >= self.mission.ata.max_iterations:
+            # Nothing to learn: no inner curve to recheck from, or no curve left to fly.
+            next_m = plan.next_length_m(self.mission, self._length_m)
+            self._outputs.append(CheckResult(t_s, current.iteration, False, self._check_counter, reason, next_length_m=next_m))
+            self._retry(t_s, next_m, "check failed: retry on a shorter curve")
+            return
+        self._outputs.append(CheckResult(t_s, current.iteration, False, self._check_counter, reason))
+        self._reset_counter()
+        if self._decided:
+            self._transition(RECHECK_GROWN, t_s, "check failed: stay on Q'_k and count who holds Q_k")
+        elif self._saw_curve_too_long:
+            self._transition(RECHECK_HOLD, t_s, "check failed, a neighbour was out of range: hold Q_k")
+        else:
+            self._route = self._route_to(current.inner)
+            self._transition(RECHECK_INNER, t_s, "check failed, unsure of n: fly Q''_k the other way")
+
+    def _conclude_recheck(self, t_s: float) -> None:
+        """Shrink if anyone held Q_k (its curve looked too long), else fly the same curve again.
+
+        Lengths are the requested ones, as in ``plan.schedule_m``, not the built curve's: the
+        curve flown again is then the very same one.
+        """
+        current = self.plan
+        if self.phase == RECHECK_HOLD:
+            shrink, reason = True, "a neighbour was out of range here: the curve is too long"
+        elif self._check_counter:
+            shrink, reason = True, f"saw {self._check_counter} aircraft holding Q_k: the curve is too long"
+        else:
+            shrink, reason = False, "nobody held Q_k: only noise stood in the way"
+        next_m = plan.next_length_m(self.mission, self._length_m) if shrink else self._length_m
+        self._outputs.append(
+            CheckResult(t_s, current.iteration, False, self._check_counter, reason, recheck=True, next_length_m=next_m)
+        )
+        self._retry(t_s, next_m, "recheck: shorter curve" if shrink else "recheck: same curve again")
+
+    def _retry(self, t_s: float, length_m: float, reason: str) -> None:
         self.iteration += 1
-        self._start_iteration(t_s, plan.next_length_m(self.mission, current.length_m), "check failed: retry")
+        self._start_iteration(t_s, length_m, reason)
+
+    def _reset_counter(self) -> None:
+        self._check_counter = 0
+        self._tracks = []
+        self._last_scan_t_s = None
 
     def _assign(self, t_s: float) -> None:
         self._outputs.append(Assigned(t_s, self.plan.iteration, self.subtask_id, self.rank, self.members))
@@ -551,6 +611,9 @@ def prepare_curves(mission: MissionSpec) -> None:
     if first is not None:
         first.prepare()
         plan.grown_for(mission, length_m).prepare()
+        inner = plan.inner_for(mission, length_m)
+        if inner is not None:
+            inner.prepare()
     for subtask in mission.subtasks:
         _station_curve(subtask.trajectory_m, mission.ata.direction).prepare()
 

@@ -9,7 +9,14 @@ Per iteration k (all times common GPS time, from ``t_start_s`` = t_k):
     spacing  [.., +T_space)     the paper's bang-bang law for Lemma 2's L_k / ((k_up-1) v_f)
     polish   [.., +T_polish)    the proportional law; its last T_measure estimate n
     check    [.., +T_check)     decided aircraft fly Q'_k the other way and count traffic on
-                                Q_k from ``t_count_s``, when every one of them has arrived
+                                Q_k from ``t_count_s``, when every one of them has arrived;
+                                no traffic: the allocation holds, and the plan ends at ``t_end_s``
+    recheck  [t_end, t_retry)   only after a failed check, and only if Q_k has an inner curve
+                                Q''_k: aircraft unsure of n fly Q''_k the other way, those
+                                whose curve looked too long (a neighbour out of range) hold Q_k,
+                                and from ``t_recount_s`` everyone off Q_k counts traffic on it.
+                                Traffic means the curve is too long: shrink it; none means
+                                only noise stood in the way: fly the same curve again
 """
 
 from __future__ import annotations
@@ -40,6 +47,9 @@ class CurvePlan:
     t_check_s: float
     t_count_s: float
     t_end_s: float
+    inner: ClosedCurve | None
+    t_recount_s: float
+    t_retry_s: float
 
     @property
     def length_m(self) -> float:
@@ -106,6 +116,12 @@ def reach_grown_s(spec: MissionSpec) -> float:
     return TRANSIT_SLACK * (4.0 * math.pi * transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
 
 
+def reach_inner_s(spec: MissionSpec) -> float:
+    """Bound on turning round onto Q''_k, which lies up to about sqrt(2) rho inside Q_k at corners."""
+    v_f = spec.vehicle.cruise_speed_m_s
+    return TRANSIT_SLACK * (4.0 * math.pi * transit_turn_radius_m(spec) + 2.0 * spec.grow_distance_m) / v_f
+
+
 def count_window_s(spec: MissionSpec, grown_length_m: float) -> float:
     """One lap of Q'_k plus a radar range: every point of Q_k is passed at least once."""
     return (grown_length_m + spec.sensors.radar_range_m) / spec.vehicle.cruise_speed_m_s
@@ -140,6 +156,20 @@ def grown_for(spec: MissionSpec, length_m: float) -> ClosedCurve:
     return ClosedCurve.from_polygon(grown.polygon, direction=-spec.ata.direction)
 
 
+INNER_REACH_FRACTION = 0.8
+"""Q''_k must come within this share of d_s of every point of Q_k, so its counters see all."""
+
+
+@lru_cache(maxsize=256)
+def inner_for(spec: MissionSpec, length_m: float) -> ClosedCurve | None:
+    """Q''_k, flown the other way round (the recheck); None if Q_k has no admissible one."""
+    curve = curve_for(spec, length_m)
+    assert curve is not None
+    return geometry.inner_curve(
+        curve, spec.grow_distance_m, spec.turn_radius_m, INNER_REACH_FRACTION * spec.sensors.radar_range_m
+    )
+
+
 def first_length_m(spec: MissionSpec) -> float:
     """L_0: the largest curve, or min(L_max, 0.9 n_lo d_s) with a fleet-size hint."""
     l_max = largest_curve(spec).length_m
@@ -171,6 +201,19 @@ def schedule_m(spec: MissionSpec) -> list[float]:
     return lengths
 
 
+def longest_run_s(spec: MissionSpec) -> float:
+    """An upper bound on the end of the last allowed iteration, from t0.
+
+    The fleet may fly a curve again instead of shrinking it, so which curves it flies is not
+    known in advance; every window grows with L, so no iteration lasts longer than one on
+    the first curve, rechecked.
+    """
+    first = plan_iteration(spec, 0, first_length_m(spec), 0.0)
+    if first is None:
+        return 0.0
+    return spec.ata.max_iterations * first.t_retry_s
+
+
 def min_length_m(spec: MissionSpec) -> float:
     """The shortest curve still admissible: a circle of the planning turn radius, with 2 % slack."""
     return 2.0 * math.pi * spec.turn_radius_m * 1.02
@@ -187,6 +230,9 @@ def plan_iteration(spec: MissionSpec, iteration: int, length_m: float, t_start_s
     t_check = t_polish + polish_window_s(spec, curve.length_m)
     t_count = t_check + reach_grown_s(spec)
     t_end = t_count + count_window_s(spec, grown.length_m)
+    inner = inner_for(spec, length_m)
+    t_recount = t_end + reach_inner_s(spec)
+    t_retry = t_recount + count_window_s(spec, grown.length_m) if inner is not None else t_end
     return CurvePlan(
         iteration=iteration,
         curve=curve,
@@ -198,6 +244,9 @@ def plan_iteration(spec: MissionSpec, iteration: int, length_m: float, t_start_s
         t_check_s=t_check,
         t_count_s=t_count,
         t_end_s=t_end,
+        inner=inner,
+        t_recount_s=t_recount if inner is not None else t_end,
+        t_retry_s=t_retry,
     )
 
 

@@ -127,6 +127,7 @@ class CountEstimate:
     reason: str
     standard_error: float | None = None
     basis: str | None = None  # "pair" (the neighbours) or "span" (the second neighbours)
+    curve_too_long: bool = False  # untrusted because a neighbour was out of radar range
 
 
 @dataclass(slots=True)
@@ -202,12 +203,13 @@ class CountEstimator:
         pair = self._pair
         total = pair.total
         if pair.counts[0] == 0 or pair.counts[1] == 0:
-            return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window")
+            return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window", curve_too_long=True)
         if self.missing > total:
-            return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans")
+            return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans", curve_too_long=True)
         pair_mean = sum(pair.sums) / total
         if pair_mean > max_gap_m:
-            return CountEstimate(None, self.curve_length_m / pair_mean, False, f"gap {pair_mean:.1f} m too close to radar range")
+            return CountEstimate(None, self.curve_length_m / pair_mean, False,
+                                 f"gap {pair_mean:.1f} m too close to radar range", curve_too_long=True)
         span = self._span
         use = span if span.total >= self.SPAN_COVERAGE * total and min(span.counts) > 0 else pair
         mean = sum(use.sums) / use.total
@@ -221,7 +223,7 @@ class CountEstimator:
         halves = [self.curve_length_m / (use.sums[h] / use.counts[h]) for h in (0, 1)]
         n = round(raw)
         if n < 2:
-            return CountEstimate(None, raw, False, f"n = {raw:.2f} < 2")
+            return CountEstimate(None, raw, False, f"n = {raw:.2f} < 2", curve_too_long=True)
         if any(round(h) != n for h in halves):
             return CountEstimate(None, raw, False, f"n unstable over the window ({halves[0]:.2f}, {halves[1]:.2f})")
         distance = abs(raw - n)

@@ -67,7 +67,8 @@ class Decision:
     ``subtask_id`` is ``None`` for the null subtask; ``abstained`` means the aircraft was not
     sure (an n estimate that was unstable, a position within the noise margin of a boundary,
     a neighbour not seen) and takes no part in this curve's allocation, which Step 4 turns
-    into a common retry.
+    into a common retry. ``curve_too_long`` marks an abstention because a neighbour was out
+    of radar range: the one kind that a shorter curve cures.
     """
 
     t_s: float
@@ -78,17 +79,24 @@ class Decision:
     n_estimate_raw: float | None = None
     index_on_curve: int | None = None
     subtask_id: str | None = None
+    curve_too_long: bool = False
 
 
 @dataclass(frozen=True, slots=True)
 class CheckResult:
-    """The outcome of the equal-distance check (Step 4) as this aircraft sees it."""
+    """The outcome of the equal-distance check (Step 4) or its recheck, as this aircraft sees it.
+
+    ``next_length_m`` is set once the aircraft knows the next curve: after a failed check
+    when there is nothing to recheck, and after every recheck.
+    """
 
     t_s: float
     iteration: int
     established: bool
     counter: int
     reason: str
+    recheck: bool = False
+    next_length_m: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
