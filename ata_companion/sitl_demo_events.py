@@ -88,10 +88,12 @@ def to_lockstep_event(vehicle: int, record: dict[str, Any], t0_gps_s: float | No
         return base | {"event": "decision", "iteration": record.get("iteration"), "abstained": record.get("abstained"),
                        "reason": record.get("reason"), "n": record.get("n_estimate"),
                        "n_raw": None if raw is None else round(raw, 4), "index": record.get("index_on_curve"),
-                       "subtask": record.get("subtask_id")}
+                       "subtask": record.get("subtask_id"), "curve_too_long": record.get("curve_too_long", False)}
     if kind == "check":
+        next_m = record.get("next_length_m")
         return base | {"event": "check", "iteration": record.get("iteration"), "established": record.get("established"),
-                       "counter": record.get("counter"), "reason": record.get("reason")}
+                       "counter": record.get("counter"), "reason": record.get("reason"),
+                       "recheck": record.get("recheck", False), "next_length_m": None if next_m is None else round(next_m, 3)}
     if kind == "assigned":
         return base | {"event": "assigned", "iteration": record.get("iteration"), "subtask": record.get("subtask"),
                        "rank": record.get("rank"), "members": record.get("members")}

@@ -131,7 +131,12 @@ def test_agent_records_map_to_the_lockstep_shape() -> None:
                 "n_estimate": 4, "n_estimate_raw": 4.00012, "index_on_curve": 2, "subtask_id": "north"}
     assert to_lockstep_event(3, decision, t0) == {"vehicle": 3, "t_s": 20.0, "event": "decision", "iteration": 1,
                                                   "abstained": False, "reason": "ok", "n": 4, "n_raw": 4.0001, "index": 2,
-                                                  "subtask": "north"}
+                                                  "subtask": "north", "curve_too_long": False}
+    check = {"event": "check", "system_id": 3, "t_s": t0 + 40.0, "iteration": 1, "established": False, "counter": 0,
+             "reason": "nobody held Q_k", "recheck": True, "next_length_m": 2700.00004}
+    assert to_lockstep_event(3, check, t0) == {"vehicle": 3, "t_s": 40.0, "event": "check", "iteration": 1,
+                                               "established": False, "counter": 0, "reason": "nobody held Q_k",
+                                               "recheck": True, "next_length_m": 2700.0}
 
     fleet = FleetRecord(2)
     fleet.add(1, {"event": "trigger", "t_s": t0 - 10.0, "t0_s": t0})
@@ -141,6 +146,27 @@ def test_agent_records_map_to_the_lockstep_shape() -> None:
     assigned, failed, _ = fleet.outcomes()
     assert assigned[0].subtask_id == "north" and assigned[0].t_s == pytest.approx(30.0)
     assert failed[1].reason.startswith("could not take control") and failed[1].t_s == pytest.approx(31.0)
+
+
+def test_the_progress_eta_follows_the_curve_the_recheck_chose() -> None:
+    from ata_companion.core import plan
+    from ata_companion.mission import load_mission
+    from ata_companion.sitl_demo_progress import Schedule
+
+    spec = load_mission(ROOT / "mission_configs" / "monterey_bay.yaml").spec
+    schedule = Schedule(spec)
+    first = schedule.iteration(0)
+    assumed = schedule.iteration(1)
+    assert assumed.length_m < first.length_m  # before any report: the shorter curve
+    fleet = FleetRecord(1)
+    fleet.add(1, {"event": "check", "t_s": 0.0, "iteration": 0, "established": False, "counter": 0,
+                  "reason": "nobody held Q_k", "recheck": True, "next_length_m": plan.first_length_m(spec)})
+    for k, length_m in fleet.next_lengths.items():
+        schedule.note_length(k, length_m)
+    again = schedule.iteration(1)
+    assert again.length_m == first.length_m
+    assert again.t_start_s == first.t_retry_s
+    assert schedule.check_end_s(1) > assumed.t_end_s
 
 
 @contextlib.contextmanager

@@ -205,13 +205,15 @@ def longest_run_s(spec: MissionSpec) -> float:
     """An upper bound on the end of the last allowed iteration, from t0.
 
     The fleet may fly a curve again instead of shrinking it, so which curves it flies is not
-    known in advance; every window grows with L, so no iteration lasts longer than one on
-    the first curve, rechecked.
+    known in advance, only that each is one of the schedule's: no run lasts longer than
+    the iteration cap times the longest of them, rechecked.
     """
-    first = plan_iteration(spec, 0, first_length_m(spec), 0.0)
-    if first is None:
-        return 0.0
-    return spec.ata.max_iterations * first.t_retry_s
+    longest_s = 0.0
+    for length_m in schedule_m(spec):
+        curve_plan = plan_iteration(spec, 0, length_m, 0.0)
+        if curve_plan is not None:
+            longest_s = max(longest_s, curve_plan.t_retry_s)
+    return spec.ata.max_iterations * longest_s
 
 
 def min_length_m(spec: MissionSpec) -> float:
