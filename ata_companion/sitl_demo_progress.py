@@ -37,9 +37,10 @@ class Schedule:
 
     def note_length(self, k: int, length_m: float) -> None:
         """The agents reported iteration k's curve: replan from there if it was assumed otherwise."""
+        if self._lengths.get(k) == length_m:
+            return
         self._lengths[k] = length_m
-        if k < len(self._plans) and (self._plans[k] is None or self._plans[k].length_m != length_m):
-            del self._plans[k:]
+        del self._plans[k:]
 
     def iteration(self, k: int) -> plan.CurvePlan | None:
         while len(self._plans) <= k:

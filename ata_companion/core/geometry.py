@@ -223,20 +223,17 @@ def grown_curve(curve: ClosedCurve, rho_m: float) -> ClosedCurve:
 
 
 def inner_curve(curve: ClosedCurve, rho_m: float, turn_radius_m: float, reach_m: float) -> ClosedCurve | None:
-    """Q''_k of the recheck: Q's region eroded by ``rho_m`` and re-opened with the turn radius.
+    """Q''_k of the recheck: Q's region shrunk by ``rho_m`` as ``curve_of_length`` shrinks it.
 
-    Flown the other way round, like Q'_k. Convex corners keep a radius >= ``turn_radius_m``
-    (the opening), concave ones only grow, so the curve is admissible. None when the region
-    vanishes, splits, or leaves a stretch of Q farther than ``reach_m`` from the inner curve:
-    an aircraft on it must pass within radar range of every point of Q.
+    Flown the other way round, like Q'_k; admissible for the same reason as the shrunk curves
+    (convex radii >= ``turn_radius_m``, concave ones only grow). None when nothing is left,
+    or when a stretch of Q lies farther than ``reach_m`` from the inner curve: an aircraft on
+    it must pass within radar range of every point of Q.
     """
     if rho_m <= 0.0:
         raise ValueError(f"rho_m must be positive, got {rho_m}")
-    eroded = _buffer(_buffer(curve.polygon, -(rho_m + turn_radius_m * _RADIUS_SLACK)), turn_radius_m * _RADIUS_SLACK)
-    if not isinstance(eroded, Polygon) or eroded.is_empty or eroded.area <= 0.0:
-        return None
-    inner = Polygon(eroded.exterior)
-    if curve.polygon.exterior.hausdorff_distance(inner.exterior) > reach_m:
+    inner = _shrunk(curve.polygon, rho_m, turn_radius_m * _RADIUS_SLACK)
+    if inner is None or curve.polygon.exterior.hausdorff_distance(inner.exterior) > reach_m:
         return None
     return ClosedCurve.from_polygon(inner, -curve.direction, spacing_m=curve.spacing_m)
 

@@ -158,8 +158,7 @@ class AtaMachine:
         self._check_counter = 0
         self._tracks: list[tuple[float, float, float, int]] = []  # (x_m, y_m, s_m, hits) on Q_k
         self._last_scan_t_s: float | None = None
-        self._decided = False
-        self._saw_curve_too_long = False
+        self._decision: Decision | None = None  # this curve's, once taken
         self._station_curve: ClosedCurve | None = None
         self._station_t_s = 0.0
         self._station_speed_m_s = mission.vehicle.cruise_speed_m_s
@@ -335,8 +334,7 @@ class AtaMachine:
             return self._fail(t_start_s, f"no admissible curve of {length_m:.0f} m fits the area")
         self.plan = new_plan
         self._length_m = length_m
-        self._decided = False
-        self._saw_curve_too_long = False
+        self._decision = None
         self._reset_counter()
         self._position = _AlongTrackSmoother()
         for gap_filter in self._filters:
@@ -348,8 +346,7 @@ class AtaMachine:
     def _decide(self, t_s: float) -> None:
         decision = self._make_decision(t_s)
         self._outputs.append(decision)
-        self._decided = not decision.abstained
-        self._saw_curve_too_long = decision.curve_too_long
+        self._decision = decision
         if self._decided:
             self.subtask_id = decision.subtask_id
             self._route = self._route_to(self.plan.grown)
@@ -419,24 +416,25 @@ class AtaMachine:
             reason = f"saw {self._check_counter} aircraft still on Q_k"
         else:
             reason = "nobody left on Q_k: the equal-distance condition holds"
+        # Nothing to recheck without an inner curve, nor with no curve left to fly after this one.
+        recheck = not established and current.inner is not None and self.iteration + 1 < self.mission.ata.max_iterations
+        next_m = None if established or recheck else plan.next_length_m(self.mission, self._length_m)
+        self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason, next_length_m=next_m))
         if established:
-            self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason))
             self._assign(t_s)
-            return
-        if current.inner is None or self.iteration + 1 >= self.mission.ata.max_iterations:
-            # Nothing to learn: no inner curve to recheck from, or no curve left to fly.
-            next_m = plan.next_length_m(self.mission, self._length_m)
-            self._outputs.append(CheckResult(t_s, current.iteration, False, self._check_counter, reason, next_length_m=next_m))
+        elif next_m is not None:
             self._retry(t_s, next_m, "check failed: retry on a shorter curve")
-            return
-        self._outputs.append(CheckResult(t_s, current.iteration, False, self._check_counter, reason))
+        else:
+            self._start_recheck(t_s)
+
+    def _start_recheck(self, t_s: float) -> None:
         self._reset_counter()
         if self._decided:
             self._transition(RECHECK_GROWN, t_s, "check failed: stay on Q'_k and count who holds Q_k")
-        elif self._saw_curve_too_long:
+        elif self._decision is not None and self._decision.curve_too_long:
             self._transition(RECHECK_HOLD, t_s, "check failed, a neighbour was out of range: hold Q_k")
         else:
-            self._route = self._route_to(current.inner)
+            self._route = self._route_to(self.plan.inner)
             self._transition(RECHECK_INNER, t_s, "check failed, unsure of n: fly Q''_k the other way")
 
     def _conclude_recheck(self, t_s: float) -> None:
@@ -457,6 +455,10 @@ class AtaMachine:
             CheckResult(t_s, current.iteration, False, self._check_counter, reason, recheck=True, next_length_m=next_m)
         )
         self._retry(t_s, next_m, "recheck: shorter curve" if shrink else "recheck: same curve again")
+
+    @property
+    def _decided(self) -> bool:
+        return self._decision is not None and not self._decision.abstained
 
     def _retry(self, t_s: float, length_m: float, reason: str) -> None:
         self.iteration += 1

@@ -111,15 +111,19 @@ def measure_window_s(spec: MissionSpec, length_m: float) -> float:
 
 
 def reach_grown_s(spec: MissionSpec) -> float:
-    """Bound on turning round onto Q'_k (a Dubins path of at most 4 pi r + rho)."""
-    v_f = spec.vehicle.cruise_speed_m_s
-    return TRANSIT_SLACK * (4.0 * math.pi * transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
+    """Bound on turning round onto Q'_k, rho outside Q_k."""
+    return _turn_round_s(spec, spec.grow_distance_m)
 
 
 def reach_inner_s(spec: MissionSpec) -> float:
     """Bound on turning round onto Q''_k, which lies up to about sqrt(2) rho inside Q_k at corners."""
+    return _turn_round_s(spec, 2.0 * spec.grow_distance_m)
+
+
+def _turn_round_s(spec: MissionSpec, offset_m: float) -> float:
+    """A Dubins path of at most 4 pi r + offset onto a parallel curve flown the other way."""
     v_f = spec.vehicle.cruise_speed_m_s
-    return TRANSIT_SLACK * (4.0 * math.pi * transit_turn_radius_m(spec) + 2.0 * spec.grow_distance_m) / v_f
+    return TRANSIT_SLACK * (4.0 * math.pi * transit_turn_radius_m(spec) + offset_m) / v_f
 
 
 def count_window_s(spec: MissionSpec, grown_length_m: float) -> float:
@@ -233,8 +237,11 @@ def plan_iteration(spec: MissionSpec, iteration: int, length_m: float, t_start_s
     t_count = t_check + reach_grown_s(spec)
     t_end = t_count + count_window_s(spec, grown.length_m)
     inner = inner_for(spec, length_m)
-    t_recount = t_end + reach_inner_s(spec)
-    t_retry = t_recount + count_window_s(spec, grown.length_m) if inner is not None else t_end
+    if inner is None:
+        t_recount = t_retry = t_end
+    else:
+        t_recount = t_end + reach_inner_s(spec)
+        t_retry = t_recount + count_window_s(spec, grown.length_m)
     return CurvePlan(
         iteration=iteration,
         curve=curve,
@@ -247,7 +254,7 @@ def plan_iteration(spec: MissionSpec, iteration: int, length_m: float, t_start_s
         t_count_s=t_count,
         t_end_s=t_end,
         inner=inner,
-        t_recount_s=t_recount if inner is not None else t_end,
+        t_recount_s=t_recount,
         t_retry_s=t_retry,
     )
 
