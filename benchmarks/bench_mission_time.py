@@ -1,0 +1,295 @@
+"""Mission time, phase by phase: each common window against what the fleet actually needed.
+
+    python benchmarks/bench_mission_time.py [--config FILE] [--vehicles 32] [--seeds 1-20]
+                                            [--faults none] [--fleet-size-hint N|none]
+                                            [--noise] [--jobs 2]
+
+Flies lockstep runs and prints, per seed, for the curve the fleet allocated on:
+
+- transit: the window (t_spacing - t_k) and the last arrival on Q_k (every aircraft within
+  ``ON_CURVE_M`` of it from then on to the end of the window);
+- spacing: the window, when the bang-bang law had settled (every gap within 5 % of L_k / n
+  from then on to the window's end), and that settling time over T*, the centralised
+  minimum: speeds in [v_f, k_up v_f], a free lattice phase, from the arc positions at the
+  start of Step 3: T* = range_i(i d_n - s_i) / ((k_up - 1) v_f) with the aircraft in their
+  order along the curve (which no law reorders), whatever the aircraft numbered 0;
+- polish: the window and when every gap was within ``POLISH_SETTLED_M`` of d_n for good;
+- check: the turn-round window (t_count - t_check) and the last decided aircraft's arrival on
+  Q'_k, then the count window (t_end - t_count);
+- station: the last aircraft's time from t_end to its slot, and the total: when the last
+  aircraft was in its slot (``t_on_station_s`` of an allocated run; a degraded one has none).
+
+The summary lines give medians and 90th percentiles, beside the paper's windows for the
+same curve (Lemma 1 on the area's diagonal, Lemma 2, and Step 4's (L' + 4 pi r_w + d_s) / v_f).
+Runs on the code it is run with, so ``PYTHONPATH=<other checkout>`` measures another version.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ata_companion import lockstep
+from ata_companion.core import plan
+from ata_companion.core.config import MissionSpec
+from ata_companion.mission import Mission, load_mission
+from sitl.faults import parse_faults
+
+ON_CURVE_M = 10.0
+"""An aircraft has arrived on a curve once it stays this close to it."""
+
+SPACING_SETTLED_FRACTION = 0.05
+"""The bang-bang law has settled when every gap stays within this share of d_n."""
+
+POLISH_SETTLED_M = 0.5
+"""The polish has done its work when every gap stays within this of d_n."""
+
+RECORD_PERIOD_S = 1.0
+
+
+@dataclass(frozen=True)
+class Job:
+    config: str | None
+    vehicles: int
+    seed: int
+    faults: str
+    hint: str | None
+    noise: bool | None
+
+
+def _mission(job: Job) -> Mission:
+    mission = load_mission(job.config)
+    if job.hint is None:
+        return mission
+    import dataclasses
+
+    hint = None if job.hint == "none" else int(job.hint)
+    spec = dataclasses.replace(mission.spec, ata=dataclasses.replace(mission.spec.ata, fleet_size_hint=hint))
+    return dataclasses.replace(mission, spec=spec)
+
+
+def _settled_from_s(t_s: np.ndarray, error: np.ndarray, limit: float, start_s: float, end_s: float) -> float | None:
+    """First time in [start, end) from which ``error`` (max over the fleet) stays <= ``limit``."""
+    inside = (t_s >= start_s) & (t_s < end_s)
+    times, errors = t_s[inside], error[inside]
+    bad = np.nonzero(~(errors <= limit))[0]
+    if len(bad) == 0:
+        return float(times[0]) if len(times) else None
+    last_bad = bad[-1]
+    return float(times[last_bad + 1]) if last_bad + 1 < len(times) else None
+
+
+def _arrival_s(run: lockstep.Run, curve: Any, start_s: float, end_s: float, members: np.ndarray | None = None) -> float | None:
+    """When the last aircraft (of ``members``) arrived on ``curve`` for good, within [start, end)."""
+    t_s, xy = run.track_t_s, run.track_xy_m
+    inside = (t_s >= start_s) & (t_s < end_s)
+    times, points = t_s[inside], xy[inside]
+    if not len(times):
+        return None
+    chosen = range(points.shape[1]) if members is None else np.nonzero(members)[0]
+    last = start_s
+    for i in chosen:
+        _, cross = curve.locate_many(points[:, i, 0].tolist(), points[:, i, 1].tolist())
+        off = np.nonzero(np.abs(np.array(cross)) > ON_CURVE_M)[0]
+        if len(off) and off[-1] + 1 >= len(times):
+            return None
+        if len(off):
+            last = max(last, float(times[off[-1] + 1]))
+    return last
+
+
+def t_star_s(spec: MissionSpec, curve: Any, xy: np.ndarray) -> float:
+    """The centralised minimum time to equal spacing from positions ``xy`` on ``curve``."""
+    s_m, _ = curve.locate_many(xy[:, 0].tolist(), xy[:, 1].tolist())
+    s_sorted = np.sort(np.array(s_m))
+    n = len(s_sorted)
+    d_n = curve.length_m / n
+    offsets = np.arange(n) * d_n - s_sorted
+    vehicle = spec.vehicle
+    return float(np.ptp(offsets)) / ((vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s)
+
+
+def paper_windows_s(spec: MissionSpec, length_m: float) -> dict[str, float]:
+    """Lemma 1 (area diagonal), Lemma 2 and Step 4's count, as the paper writes them."""
+    v_f = spec.vehicle.cruise_speed_m_s
+    w_max = spec.vehicle.max_yaw_rate_rad_s
+    r_w = v_f / w_max
+    grown_m = plan.grown_for(spec, length_m).length_m
+    return {
+        "transit": 4.0 * math.pi / w_max + spec.area_diagonal_m / v_f,
+        "spacing": plan.spacing_window_s(spec, length_m),
+        "check": (grown_m + 4.0 * math.pi * r_w + spec.sensors.radar_range_m) / v_f,
+    }
+
+
+def measure(job: Job) -> dict[str, Any]:
+    """One run, reduced to the table's figures."""
+    mission = _mission(job)
+    spec = mission.spec
+    run = lockstep.simulate(mission, job.vehicles, job.seed, faults=parse_faults(job.faults), noise=job.noise,
+                            record_period_s=RECORD_PERIOD_S)
+    summary = run.summary
+    row: dict[str, Any] = {"seed": job.seed, "outcome": summary["outcome"], "correct": summary["correct"],
+                           "iterations": summary["iterations"], "t_on_station_s": summary["t_on_station_s"],
+                           "t_allocated_s": summary["t_allocated_s"], "bound_s": summary["bound_s"]}
+    phases = summary["phases"]
+    if not phases:
+        return row
+    k = len(phases) - 1
+    times = phases[k]
+    length_m = _curve_length_m(run, k)
+    curve = plan.curve_for(spec, length_m)
+    row["length_m"] = curve.length_m
+    t_k, t_spacing, t_polish = times.get("transit"), times.get("spacing"), times.get("polish")
+    t_check = min((times[p] for p in ("check_grown", "check_hold") if p in times), default=None)
+    t_end = _check_end_s(run, spec, k, length_m)
+    row["paper"] = paper_windows_s(spec, length_m)
+    if None in (t_k, t_spacing, t_polish, t_check):
+        return row
+    arrived = _arrival_s(run, curve, t_k, t_spacing, _alive_at(run, t_spacing))
+    row["transit"] = (t_spacing - t_k, None if arrived is None else arrived - t_k)
+    gaps = np.abs(run.gap_error_m)
+    d_n = curve.length_m / job.vehicles
+    worst = np.nanmax(np.where(np.isnan(gaps), -np.inf, gaps), axis=1)
+    worst = np.where(np.all(np.isnan(gaps), axis=1), np.inf, worst)
+    settled = _settled_from_s(run.track_t_s, worst, SPACING_SETTLED_FRACTION * d_n, t_spacing, t_polish)
+    start = int(np.searchsorted(run.track_t_s, t_spacing))
+    star = t_star_s(spec, curve, run.track_xy_m[start])
+    row["spacing"] = (t_polish - t_spacing, None if settled is None else settled - t_spacing, star)
+    polished = _settled_from_s(run.track_t_s, worst, POLISH_SETTLED_M, t_polish, t_check)
+    row["polish"] = (t_check - t_polish, None if polished is None else polished - t_polish)
+    if t_end is not None:
+        t_count = t_end[1]
+        grown = plan.grown_for(spec, length_m)
+        decided = _decided(run, k)
+        reached = _arrival_s(run, grown, t_check, t_end[0], decided) if decided.any() else None
+        row["check"] = (t_count - t_check, None if reached is None else reached - t_check, t_end[0] - t_count)
+        arrivals = [rec["t_s"] for rec in run.events
+                    if rec["event"] == "phase" and rec["iteration"] == k and rec["new"] == "on_station"]
+        if len(arrivals) == summary["n_alive"]:
+            row["station"] = max(arrivals) - t_end[0]
+            row["last_on_station_s"] = max(arrivals)
+    return row
+
+
+def _alive_at(run: lockstep.Run, t_s: float) -> np.ndarray:
+    """Aircraft still in the world at ``t_s`` (a lost one leaves it)."""
+    lost = {rec["vehicle"] for rec in run.summary["lost"] if rec["t_s"] <= t_s}
+    return np.array([i + 1 not in lost for i in range(run.track_xy_m.shape[1])])
+
+
+def _curve_length_m(run: lockstep.Run, k: int) -> float:
+    """The requested length of curve k, as its transit record states it ("... L = 2700 m")."""
+    rec = next(r for r in run.events if r["event"] == "phase" and r["iteration"] == k and r["new"] == "transit")
+    return float(rec["reason"].split("L = ")[1].split(" m")[0])
+
+
+def _check_end_s(run: lockstep.Run, spec: MissionSpec, k: int, length_m: float) -> tuple[float, float] | None:
+    """(t_end, t_count) of curve k's check: its records' time, and the count start of its plan."""
+    ends = [rec["t_s"] for rec in run.events if rec["event"] == "check" and rec["iteration"] == k and not rec.get("recheck")]
+    decisions = [rec["t_s"] for rec in run.events if rec["event"] == "decision" and rec["iteration"] == k]
+    if not ends or not decisions:
+        return None
+    nominal = plan.plan_iteration(spec, k, length_m, 0.0)
+    return min(ends), min(decisions) + nominal.t_count_s - nominal.t_check_s
+
+
+def _decided(run: lockstep.Run, k: int) -> np.ndarray:
+    decided = np.zeros(run.track_xy_m.shape[1], dtype=bool)
+    for rec in run.events:
+        if rec["event"] == "decision" and rec["iteration"] == k and not rec["abstained"]:
+            decided[rec["vehicle"] - 1] = True
+    return decided
+
+
+def _fmt(value: float | None, width: int = 6) -> str:
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}.0f}"
+
+
+def _quantiles(values: list[float]) -> tuple[float | None, float | None]:
+    """(median, 90th percentile, nearest rank) of the finite values."""
+    finite = sorted(v for v in values if v is not None and math.isfinite(v))
+    if not finite:
+        return None, None
+    return statistics.median(finite), finite[min(len(finite) - 1, math.ceil(0.9 * len(finite)) - 1)]
+
+
+COLUMNS = (
+    ("transit", 0, "T_t"), ("transit", 1, "arrive"),
+    ("spacing", 0, "T_sp"), ("spacing", 1, "settle"), ("spacing", 2, "T*"),
+    ("polish", 0, "T_pol"), ("polish", 1, "polish"),
+    ("check", 0, "T_turn"), ("check", 1, "turned"), ("check", 2, "T_cnt"),
+    ("station", None, "slot"),
+)
+
+
+def _value(row: dict[str, Any], phase: str, index: int | None) -> float | None:
+    entry = row.get(phase)
+    if entry is None:
+        return None
+    return entry if index is None else entry[index]
+
+
+def print_table(rows: list[dict[str, Any]]) -> None:
+    header = " ".join(f"{name:>6}" for _, _, name in COLUMNS)
+    print(f"{'seed':>4} {'outcome':>9} {'k':>2} {header} {'settle/T*':>9} {'on stn':>7} {'t_alloc':>7}")
+    for row in rows:
+        cells = " ".join(_fmt(_value(row, phase, index)) for phase, index, _ in COLUMNS)
+        spacing = row.get("spacing")
+        ratio = None if not spacing or spacing[1] is None or not spacing[2] else spacing[1] / spacing[2]
+        ratio_text = f"{ratio:>9.2f}" if ratio is not None else f"{'-':>9}"
+        print(f"{row['seed']:>4} {row['outcome']:>9} {row['iterations']:>2} {cells} {ratio_text} "
+              f"{_fmt(row.get('last_on_station_s'), 7)} {_fmt(row['t_allocated_s'], 7)}")
+    for label, pick in (("median", 0), ("p90", 1)):
+        cells = " ".join(_fmt(_quantiles([_value(r, p, i) for r in rows])[pick]) for p, i, _ in COLUMNS)
+        ratios = [r["spacing"][1] / r["spacing"][2] for r in rows
+                  if r.get("spacing") and r["spacing"][1] is not None and r["spacing"][2]]
+        ratio = _quantiles(ratios)[pick]
+        ratio_text = f"{ratio:>9.2f}" if ratio is not None else f"{'-':>9}"
+        on_station = _quantiles([r.get("last_on_station_s") for r in rows])[pick]
+        allocated = _quantiles([r["t_allocated_s"] for r in rows])[pick]
+        print(f"{label:>4} {'':>9} {'':>2} {cells} {ratio_text} {_fmt(on_station, 7)} {_fmt(allocated, 7)}")
+    stations = [r.get("last_on_station_s") for r in rows]
+    correct = sum(1 for r in rows if r["correct"])
+    within = sum(1 for r in rows if r["t_allocated_s"] is not None and r["t_allocated_s"] <= r["bound_s"])
+    print(f"allocated correctly: {correct}/{len(rows)}; t_allocated_s <= bound (6): {within}/{len(rows)}; "
+          f"last aircraft on station (median, p90): {_fmt(_quantiles(stations)[0], 0)} s, {_fmt(_quantiles(stations)[1], 0)} s")
+    paper = next((r["paper"] for r in rows if "paper" in r), None)
+    if paper:
+        print("the paper's windows on this curve: " + ", ".join(f"{k} {v:.0f} s" for k, v in paper.items()))
+
+
+def _seeds(text: str) -> list[int]:
+    if "-" in text:
+        low, high = text.split("-")
+        return list(range(int(low), int(high) + 1))
+    return [int(s) for s in text.split(",")]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default=None, help="mission file (default: the built-in mission)")
+    parser.add_argument("--vehicles", type=int, default=32)
+    parser.add_argument("--seeds", default="1-20", help="a range 1-20 or a list 1,3,5")
+    parser.add_argument("--faults", default="none", help="fault profiles, as the campaign's axis (none: clean)")
+    parser.add_argument("--fleet-size-hint", default=None, help="override ata.fleet_size_hint (none: no hint)")
+    parser.add_argument("--noise", action="store_true", default=None, help="the mission's sensor noise on")
+    parser.add_argument("--jobs", type=int, default=1)
+    args = parser.parse_args()
+    faults = "" if args.faults == "none" else args.faults.replace("+", ",")
+    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise) for seed in _seeds(args.seeds)]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(measure, jobs))
+    print(f"{args.config or 'built-in mission'}, n = {args.vehicles}, faults {args.faults}, seeds {args.seeds}; "
+          "seconds, on the curve allocated on (k = curves flown)")
+    print_table(rows)
+
+
+if __name__ == "__main__":
+    main()
