@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from ata_companion.core import plan
@@ -25,17 +26,68 @@ def test_plan_is_a_pure_function_of_the_mission() -> None:
     assert (a.curve.vertices_m == b.curve.vertices_m).all()
 
 
+def _farthest_in_area_m(spec, curve) -> float:
+    """The farthest point of the area from ``curve``, on a fine grid (independent of the plan's)."""
+    from shapely.geometry import LinearRing, Point, Polygon
+
+    area, ring = Polygon(spec.area_m), LinearRing(curve.vertices_m)
+    x0, y0, x1, y1 = area.bounds
+    points = [Point(x, y) for x in np.linspace(x0, x1, 241) for y in np.linspace(y0, y1, 241)]
+    return max(ring.distance(p) for p in points if area.covers(p))
+
+
 def test_windows_follow_lemmas_1_and_2() -> None:
     spec = load_mission(MONTEREY).spec
     p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
     v_f = spec.vehicle.cruise_speed_m_s
-    lemma_1 = (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.area_diagonal_m) / v_f
-    assert p.t_spacing_s >= lemma_1
+    # Lemma 1 with the farthest start in the area for the diagonal: never the diagonal's window or more.
+    four_pi_r = 4 * math.pi * plan.transit_turn_radius_m(spec)
+    assert p.t_spacing_s >= (four_pi_r + _farthest_in_area_m(spec, p.curve)) / v_f
+    assert p.t_spacing_s <= plan.lemma_1_window_s(spec) == pytest.approx(1.15 * (four_pi_r + spec.area_diagonal_m) / v_f)
     lemma_2 = p.curve.length_m / ((spec.vehicle.speed_up_factor - 1) * v_f)
     assert p.t_polish_s - p.t_spacing_s == pytest.approx(lemma_2)
     assert p.t_measure_s < p.t_check_s < p.t_count_s < p.t_end_s < p.t_recount_s < p.t_retry_s
-    # Counting starts only when every decided aircraft can have reached Q'_k.
-    assert p.t_count_s - p.t_check_s >= (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
+
+
+def test_counting_starts_when_every_decided_aircraft_can_have_turned_round() -> None:
+    """The turn-round window covers the machine's own path from every point of Q_k, not 24 samples."""
+    from ata_companion.core import guidance
+
+    spec = load_mission(MONTEREY).spec
+    p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    radius_m = plan.transit_turn_radius_m(spec)
+    longest_m = max(
+        guidance.entry_path(p.grown, p.curve.point_at(s), radius_m, spec.area_m).length_m
+        for s in np.arange(0.0, p.curve.length_m, 25.0)
+    )
+    assert p.t_count_s - p.t_check_s >= 1.1 * longest_m / spec.vehicle.cruise_speed_m_s
+    assert p.t_count_s - p.t_check_s <= plan.reach_grown_s(spec)  # never above the general bound
+
+
+def test_the_count_lasts_until_every_counter_met_every_holder() -> None:
+    """Counters on Q'_k and holders on Q_k fly opposite ways at v_f: one relative lap of Q_k.
+
+    Flown out on the ideal curves (a counter's arc on Q'_k mapped to Q_k by the nearest
+    point), from the worst start: a holder just passed.
+    """
+    spec = load_mission(MONTEREY).spec
+    p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    curve, grown = p.curve, p.grown
+    v_f, window_s = spec.vehicle.cruise_speed_m_s, p.t_end_s - p.t_count_s
+    worst_s = 0.0
+    for start in np.linspace(0.0, grown.length_m, 40, endpoint=False):
+        counter0 = grown.point_at(start)
+        s_counter0, _ = curve.locate(counter0.x_m, counter0.y_m)
+        holder_s, t_s, passed_m, last = s_counter0, 0.0, 0.0, s_counter0
+        while passed_m < curve.length_m - spec.sensors.radar_range_m:  # in radar range again
+            t_s += 0.5
+            c = grown.point_at(start + v_f * t_s)
+            s_c, _ = curve.locate(c.x_m, c.y_m)
+            passed_m += v_f * 0.5 + (-curve.signed_distance_m(last, s_c))
+            last = s_c
+        worst_s = max(worst_s, t_s)
+    assert worst_s <= window_s
+    assert window_s < 0.65 * (grown.length_m + spec.sensors.radar_range_m) / v_f  # not the paper's lap
 
 
 def test_a_curve_with_no_inner_curve_is_not_rechecked() -> None:

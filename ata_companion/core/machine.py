@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 
-from ata_companion.core import guidance, plan
+from ata_companion.core import guidance, plan, station
 from ata_companion.core.allocation import Allocation, allocate
 from ata_companion.core.config import MissionSpec
 from ata_companion.core.curve import ClosedCurve
@@ -194,6 +194,7 @@ class AtaMachine:
         self._last_scan_t_s: float | None = None
         self._decision: Decision | None = None  # this curve's, once taken
         self._station_curve: ClosedCurve | None = None
+        self._train: station.Train | None = None
         self._station_t_s = 0.0
         self._station_gap_m = 0.0
         self._station_watch: FormationWatch | None = None
@@ -429,7 +430,8 @@ class AtaMachine:
             return self._fail(t_start_s, f"no equal spacing after {self.iteration} curves (the iteration cap)")
         if length_m < plan.min_length_m(self.mission):
             return self._fail(t_start_s, f"the next curve ({length_m:.0f} m) would be inadmissible")
-        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s)
+        from_length_m = None if self.plan is None else self._length_m  # where the fleet flies from
+        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s, from_length_m)
         if new_plan is None:
             return self._fail(t_start_s, f"no admissible curve of {length_m:.0f} m fits the area")
         self.plan = new_plan
@@ -594,12 +596,19 @@ class AtaMachine:
         length_m = self._station_curve.length_m
         self._station_gap_m = min(length_m / max(1, self.members), STATION_GAP_FRACTION * self.mission.sensors.radar_range_m)
         ring = self._station_gap_m * self.members >= length_m - 1e-6
+        current = self.plan
+        first_index = self._decision.index_on_curve - self.rank
+        self._train = station.plan_train(
+            self.mission, current.curve, current.grown, self._station_curve, first_index, self.members,
+            self.allocation.n, self._station_gap_m, current.t_check_s, t_s, plan.transit_turn_radius_m(self.mission),
+        )
+        position = self._train.positions[self.rank]
         if self.members > 1:
             self._station_watch = FormationWatch(
                 length_m, self._station_gap_m, self.mission.sensors.radar_range_m,
-                ahead=self.members - 1 if ring else self.rank, behind=0 if ring else self.members - 1 - self.rank,
+                ahead=self.members - 1 if ring else position, behind=0 if ring else self.members - 1 - position,
             )
-        self.station_watch_from_s = t_s + plan.transit_window_s(self.mission) + self._catch_up_s(length_m) + STATION_SETTLE_S
+        self.station_watch_from_s = t_s + plan.lemma_1_window_s(self.mission) + self._catch_up_s(length_m) + STATION_SETTLE_S
         self._route = self._route_to(self._station_curve)
         self._transition(TO_SUBTASK, t_s, f"fly to {self.subtask_id} as {self.rank + 1} of {self.members}")
 
@@ -707,9 +716,7 @@ class AtaMachine:
         return ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
 
     def _slot_s(self, now_s: float) -> float:
-        curve = self._station_curve
-        start = -self.rank * self._station_gap_m  # rank 0 leads the train
-        return curve.wrap_s(start + self._station_speed_m_s * (now_s - self._station_t_s))
+        return self._train.slot_s(self._station_curve, self.rank, now_s)
 
     def _slot_error_m(self, now_s: float) -> tuple[float, float]:
         own = self._own
@@ -794,6 +801,7 @@ def prepare_curves(mission: MissionSpec) -> None:
         inner = plan.inner_for(mission, length_m)
         if inner is not None:
             inner.prepare()
+        plan.plan_iteration(mission, 0, length_m, 0.0)  # its windows: the farthest start, the turn-rounds
     for subtask in mission.subtasks:
         _station_curve(subtask.trajectory_m, mission.ata.direction).prepare()
 
