@@ -8,12 +8,14 @@ Flies lockstep runs and prints, per seed, for the curve the fleet allocated on:
 
 - transit: the window (t_spacing - t_k) and the last arrival on Q_k (every aircraft within
   ``ON_CURVE_M`` of it from then on to the end of the window);
-- spacing: the window, when the bang-bang law had settled (every gap within 5 % of L_k / n
-  from then on to the window's end), and that settling time over T*, the centralised
+- spacing: the window, when the bang-bang law had settled (every gap, from the true
+  positions, within 5 % of L_k / n from then on to the window's end), and that settling time
+  over T*, the centralised
   minimum: speeds in [v_f, k_up v_f], a free lattice phase, from the arc positions at the
   start of Step 3: T* = range_i(i d_n - s_i) / ((k_up - 1) v_f) with the aircraft in their
   order along the curve (which no law reorders), whatever the aircraft numbered 0;
-- polish: the window and when every gap was within ``POLISH_SETTLED_M`` of d_n for good;
+- polish: the window, when every gap was within ``POLISH_SETTLED_M`` of d_n for good, and
+  the largest gap error left at the decision (e_dec, m);
 - check: the turn-round window (t_count - t_check) and the last decided aircraft's arrival on
   Q'_k, then the count window (t_end - t_count);
 - station: the last aircraft's time from t_end to its slot, and the total: when the last
@@ -154,16 +156,17 @@ def measure(job: Job) -> dict[str, Any]:
         return row
     arrived = _arrival_s(run, curve, t_k, t_spacing, _alive_at(run, t_spacing))
     row["transit"] = (t_spacing - t_k, None if arrived is None else arrived - t_k)
-    gaps = np.abs(run.gap_error_m)
-    d_n = curve.length_m / job.vehicles
-    worst = np.nanmax(np.where(np.isnan(gaps), -np.inf, gaps), axis=1)
-    worst = np.where(np.all(np.isnan(gaps), axis=1), np.inf, worst)
+    alive = _alive_at(run, t_check)
+    d_n = curve.length_m / int(alive.sum())
+    worst = _true_gap_error_m(run, curve, alive, t_spacing, t_check)
     settled = _settled_from_s(run.track_t_s, worst, SPACING_SETTLED_FRACTION * d_n, t_spacing, t_polish)
     start = int(np.searchsorted(run.track_t_s, t_spacing))
     star = t_star_s(spec, curve, run.track_xy_m[start])
     row["spacing"] = (t_polish - t_spacing, None if settled is None else settled - t_spacing, star)
     polished = _settled_from_s(run.track_t_s, worst, POLISH_SETTLED_M, t_polish, t_check)
-    row["polish"] = (t_check - t_polish, None if polished is None else polished - t_polish)
+    before = np.nonzero((run.track_t_s < t_check) & np.isfinite(worst))[0]
+    at_decision = float(worst[before[-1]]) if len(before) else None
+    row["polish"] = (t_check - t_polish, None if polished is None else polished - t_polish, at_decision)
     if t_end is not None:
         t_count = t_end[1]
         grown = plan.grown_for(spec, length_m)
@@ -176,6 +179,24 @@ def measure(job: Job) -> dict[str, Any]:
             row["station"] = max(arrivals) - t_end[0]
             row["last_on_station_s"] = max(arrivals)
     return row
+
+
+def _true_gap_error_m(run: lockstep.Run, curve: Any, alive: np.ndarray, start_s: float, end_s: float) -> np.ndarray:
+    """Per recorded sample, the largest |gap - L / n| along ``curve`` from the true positions (inf outside [start, end)).
+
+    From the world's tracks, not the aircraft's radar: under sensor noise the measured gaps
+    never settle to a metre, the spacing does.
+    """
+    worst = np.full(len(run.track_t_s), np.inf)
+    members = np.nonzero(alive)[0]
+    length_m = curve.length_m
+    for k in np.nonzero((run.track_t_s >= start_s) & (run.track_t_s < end_s))[0]:
+        xy = run.track_xy_m[k][members]
+        s_m, _ = curve.locate_many(xy[:, 0].tolist(), xy[:, 1].tolist())
+        ordered = np.sort(np.array(s_m))
+        gaps = np.diff(np.concatenate([ordered, [ordered[0] + length_m]]))
+        worst[k] = float(np.max(np.abs(gaps - length_m / len(members))))
+    return worst
 
 
 def _alive_at(run: lockstep.Run, t_s: float) -> np.ndarray:
@@ -208,8 +229,11 @@ def _decided(run: lockstep.Run, k: int) -> np.ndarray:
     return decided
 
 
-def _fmt(value: float | None, width: int = 6) -> str:
-    return f"{'-':>{width}}" if value is None else f"{value:>{width}.0f}"
+def _fmt(value: float | None, width: int = 6, decimals: int = 0) -> str:
+    return f"{'-':>{width}}" if value is None else f"{value:>{width}.{decimals}f}"
+
+
+DECIMALS = {"e_dec": 2}
 
 
 def _quantiles(values: list[float]) -> tuple[float | None, float | None]:
@@ -223,7 +247,7 @@ def _quantiles(values: list[float]) -> tuple[float | None, float | None]:
 COLUMNS = (
     ("transit", 0, "T_t"), ("transit", 1, "arrive"),
     ("spacing", 0, "T_sp"), ("spacing", 1, "settle"), ("spacing", 2, "T*"),
-    ("polish", 0, "T_pol"), ("polish", 1, "polish"),
+    ("polish", 0, "T_pol"), ("polish", 1, "polish"), ("polish", 2, "e_dec"),
     ("check", 0, "T_turn"), ("check", 1, "turned"), ("check", 2, "T_cnt"),
     ("station", None, "slot"),
 )
@@ -240,14 +264,15 @@ def print_table(rows: list[dict[str, Any]]) -> None:
     header = " ".join(f"{name:>6}" for _, _, name in COLUMNS)
     print(f"{'seed':>4} {'outcome':>9} {'k':>2} {header} {'settle/T*':>9} {'on stn':>7} {'t_alloc':>7}")
     for row in rows:
-        cells = " ".join(_fmt(_value(row, phase, index)) for phase, index, _ in COLUMNS)
+        cells = " ".join(_fmt(_value(row, phase, index), decimals=DECIMALS.get(name, 0)) for phase, index, name in COLUMNS)
         spacing = row.get("spacing")
         ratio = None if not spacing or spacing[1] is None or not spacing[2] else spacing[1] / spacing[2]
         ratio_text = f"{ratio:>9.2f}" if ratio is not None else f"{'-':>9}"
         print(f"{row['seed']:>4} {row['outcome']:>9} {row['iterations']:>2} {cells} {ratio_text} "
               f"{_fmt(row.get('last_on_station_s'), 7)} {_fmt(row['t_allocated_s'], 7)}")
     for label, pick in (("median", 0), ("p90", 1)):
-        cells = " ".join(_fmt(_quantiles([_value(r, p, i) for r in rows])[pick]) for p, i, _ in COLUMNS)
+        cells = " ".join(_fmt(_quantiles([_value(r, p, i) for r in rows])[pick], decimals=DECIMALS.get(name, 0))
+                         for p, i, name in COLUMNS)
         ratios = [r["spacing"][1] / r["spacing"][2] for r in rows
                   if r.get("spacing") and r["spacing"][1] is not None and r["spacing"][2]]
         ratio = _quantiles(ratios)[pick]

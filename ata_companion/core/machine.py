@@ -320,11 +320,12 @@ class AtaMachine:
             # A missed contact makes a gap jump to the next neighbour's: such scans are gaps in
             # the record, not samples (they would bias n low by the miss rate).
             gate_m = self._filters[0].reset_jump_m
+            alone = not (math.isfinite(front) or math.isfinite(behind))
             if abs(front - predicted[0]) > gate_m or abs(behind - predicted[1]) > gate_m:
                 front = behind = math.inf
             if not (abs(span_front - predicted[2]) <= gate_m and abs(span_behind - predicted[3]) <= gate_m):
                 span_front = span_behind = math.inf  # a second neighbour unseen or missed
-            self._counter_estimator.add(t_s, front, behind, span_front, span_behind)
+            self._counter_estimator.add(t_s, front, behind, span_front, span_behind, alone)
 
     def _count_traffic(self, t_s: float, on_curve: list[tuple[float, float, float]]) -> None:
         """Step 4's counter: aircraft still moving along Q_k in its direction.
@@ -396,7 +397,8 @@ class AtaMachine:
             self._transition(SPACING, now_s, "transit window over: equalise spacing")
             return True
         if self.phase == SPACING and now_s >= current.t_polish_s:
-            self._transition(POLISH, now_s, "Lemma 2 window over: proportional polish")
+            window = "Lemma 2 window" if current.full else "optimistic spacing window"
+            self._transition(POLISH, now_s, f"{window} over: proportional polish")
             self._counter_estimator = CountEstimator(current.curve.length_m, current.t_measure_s, current.t_check_s)
             self._stale_s = 0.0
             return True
@@ -431,7 +433,8 @@ class AtaMachine:
         if length_m < plan.min_length_m(self.mission):
             return self._fail(t_start_s, f"the next curve ({length_m:.0f} m) would be inadmissible")
         from_length_m = None if self.plan is None else self._length_m  # where the fleet flies from
-        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s, from_length_m)
+        full = from_length_m == length_m  # a curve's first flight is optimistic, a second one has Lemma 2's window
+        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s, from_length_m, full)
         if new_plan is None:
             return self._fail(t_start_s, f"no admissible curve of {length_m:.0f} m fits the area")
         self.plan = new_plan
@@ -471,7 +474,8 @@ class AtaMachine:
         if fix_old or self._stale_s > MAX_STALE_FRACTION * window_s:
             return abstain(f"navigation fix stale for {self._stale_s:.1f} s of the measuring window")
         estimate = self._counter_estimator.estimate(
-            self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m
+            self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m,
+            alone_means_too_long=not current.full,
         )
         if not estimate.trusted:
             return abstain(estimate.reason, n_estimate_raw=estimate.raw, curve_too_long=estimate.curve_too_long)
@@ -525,12 +529,16 @@ class AtaMachine:
             reason = "nobody left on Q_k: the equal-distance condition holds"
         # Nothing to recheck without an inner curve, nor with no curve left to fly after this one.
         recheck = not established and current.inner is not None and self.iteration + 1 < self.mission.ata.max_iterations
-        next_m = None if established or recheck else plan.next_length_m(self.mission, self._length_m)
+        next_m = None
+        if not (established or recheck):
+            # Without a recheck a failed optimistic flight says nothing about the curve's length.
+            next_m = plan.next_length_m(self.mission, self._length_m) if current.full else self._length_m
         self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason, next_length_m=next_m))
         if established:
             self._assign(t_s)
         elif next_m is not None:
-            self._retry(t_s, next_m, "check failed: retry on a shorter curve")
+            retry = "retry on a shorter curve" if current.full else "the same curve with Lemma 2's whole window"
+            self._retry(t_s, next_m, f"check failed: {retry}")
         else:
             self._start_recheck(t_s)
 
@@ -554,7 +562,8 @@ class AtaMachine:
         """
         current = self.plan
         if self.phase == RECHECK_HOLD:
-            shrink, reason = True, "a neighbour was out of range here: the curve is too long"
+            alone = "no neighbour in range here" if not current.full else "a neighbour was out of range here"
+            shrink, reason = True, f"{alone}: the curve is too long"
         elif self._check_counter:
             shrink, reason = True, f"saw {self._check_counter} aircraft holding Q_k: the curve is too long"
         else:
@@ -564,7 +573,7 @@ class AtaMachine:
         else:
             self._noise_rechecks += 1
             next_m = plan.after_noise_m(self.mission, self._length_m, self._noise_rechecks)
-            retry = "recheck: same curve again"
+            retry = "recheck: same curve again" if current.full else "recheck: same curve again, with Lemma 2's whole window"
             if next_m != self._length_m:
                 retry = f"recheck: the hint's first curve was only noisy {self._noise_rechecks} times: the largest curve"
         self._outputs.append(

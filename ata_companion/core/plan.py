@@ -54,6 +54,15 @@ TURN_ROUND_MARGIN_RADII = 1.0
 """Added to the longest sampled turn-round, in planning radii: a start between the samples,
 or off the curve by its tracking error, may need a slightly longer path."""
 
+OPTIMISTIC_SPACING_FRACTION = 1.0 / 3.0
+"""A curve's first flight spaces for this share of Lemma 2's window (its second, the whole).
+
+Lemma 2's window is the worst case, a fleet arriving on Q_k in one bunch; a fleet that
+starts scattered arrives scattered and is equally spaced by T* (the centralised minimum),
+measured on the built-in mission at a median of 0.19 and at most 0.35 of Lemma 2's window.
+If the fleet is not spaced by the decision some aircraft are unsure, the check fails, and the
+fleet flies the same curve again with the whole window (``CurvePlan.full``)."""
+
 COUNT_CLOSING_FRACTION = 0.9
 """Share of 2 v_f at which a counter on Q'_k and a holder on Q_k are assumed to close.
 
@@ -79,6 +88,8 @@ class CurvePlan:
     inner: ClosedCurve | None
     t_recount_s: float
     t_retry_s: float
+    full: bool = True
+    """Lemma 2's whole spacing window (a curve flown again), or the optimistic share (its first flight)."""
 
     @property
     def length_m(self) -> float:
@@ -158,10 +169,11 @@ def farthest_start_m(spec: MissionSpec, length_m: float, from_length_m: float | 
     return float(np.max(shapely.distance(shapely.points(points), ring))) + cover_m + RING_SIMPLIFY_M
 
 
-def spacing_window_s(spec: MissionSpec, length_m: float) -> float:
-    """Lemma 2: Delta T_k = L_k / ((k_up - 1) v_f)."""
+def spacing_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
+    """Lemma 2: Delta T_k = L_k / ((k_up - 1) v_f); ``full`` False: the optimistic first flight's share."""
     vehicle = spec.vehicle
-    return length_m / ((vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s)
+    lemma_2 = length_m / ((vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s)
+    return lemma_2 if full else OPTIMISTIC_SPACING_FRACTION * lemma_2
 
 
 def polish_window_s(spec: MissionSpec, length_m: float) -> float:
@@ -385,18 +397,24 @@ def min_length_m(spec: MissionSpec) -> float:
 
 
 def plan_iteration(
-    spec: MissionSpec, iteration: int, length_m: float, t_start_s: float, from_length_m: float | None = None
+    spec: MissionSpec,
+    iteration: int,
+    length_m: float,
+    t_start_s: float,
+    from_length_m: float | None = None,
+    full: bool = True,
 ) -> CurvePlan | None:
     """The plan of iteration k on a curve of length ``length_m``; None if no such curve fits.
 
     ``from_length_m``: the curve the fleet flew before (None at t0), which sizes the transit.
+    ``full``: Lemma 2's whole spacing window; False for a curve's optimistic first flight.
     """
     curve = curve_for(spec, length_m)
     if curve is None:
         return None
     grown = grown_for(spec, length_m)
     t_spacing = t_start_s + transit_window_s(spec, length_m, from_length_m)
-    t_polish = t_spacing + spacing_window_s(spec, curve.length_m)
+    t_polish = t_spacing + spacing_window_s(spec, curve.length_m, full)
     t_check = t_polish + polish_window_s(spec, curve.length_m)
     t_count = t_check + reach_grown_s(spec, length_m)
     t_end = t_count + count_window_s(spec, grown.length_m)
@@ -420,6 +438,7 @@ def plan_iteration(
         inner=inner,
         t_recount_s=t_recount,
         t_retry_s=t_retry,
+        full=full,
     )
 
 

@@ -183,6 +183,7 @@ class CountEstimator:
     window_end_s: float
     block_s: float = 2.0
     missing: int = 0
+    alone: int = 0  # scans of ``missing`` on which neither neighbour was seen
     _pair: _MeanGap = field(init=False)
     _span: _MeanGap = field(init=False)
 
@@ -192,24 +193,40 @@ class CountEstimator:
         self._span = _MeanGap(self.window_start_s, mid_s, self.block_s)
 
     def add(self, t_s: float, gap_front_m: float, gap_behind_m: float,
-            span_front_m: float = math.inf, span_behind_m: float = math.inf) -> None:
-        """One scan: the gaps to the neighbours and (inf if unseen) the distances to the second ones."""
+            span_front_m: float = math.inf, span_behind_m: float = math.inf, alone: bool = False) -> None:
+        """One scan: the gaps to the neighbours and (inf if unseen) the distances to the second ones.
+
+        ``alone``: the radar saw no neighbour on either side (not merely a gap skipped as an outlier).
+        """
         if not self.window_start_s <= t_s < self.window_end_s:
             return
         if not (math.isfinite(gap_front_m) and math.isfinite(gap_behind_m)):
             self.missing += 1
+            self.alone += alone
             return
         self._pair.add(t_s, 0.5 * (gap_front_m + gap_behind_m))
         if math.isfinite(span_front_m) and math.isfinite(span_behind_m):
             self._span.add(t_s, 0.25 * (span_front_m + span_behind_m))
 
-    def estimate(self, max_gap_m: float) -> CountEstimate:
+    def estimate(self, max_gap_m: float, alone_means_too_long: bool = False) -> CountEstimate:
+        """n and whether it can be trusted; ``curve_too_long`` says why it cannot, where it is the curve.
+
+        A neighbour out of radar range means the curve is too long for the fleet once the
+        fleet had Lemma 2's window to spread. After an optimistic window (``alone_means_too_long``)
+        it may only mean the fleet has not spread yet: a bunch still spreading has a neighbour
+        out of range at each of its ends, but no aircraft of it is alone. Alone (neither
+        neighbour seen on most scans) is what a curve too long for the fleet leaves once its
+        chains have stretched to the radar range and broken, so only that, or gaps near the
+        range, says "too long" then.
+        """
         pair = self._pair
         total = pair.total
+        alone = self.alone > 0.5 * (total + self.missing)
+        too_long = alone or not alone_means_too_long
         if pair.counts[0] == 0 or pair.counts[1] == 0:
-            return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window", curve_too_long=True)
+            return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window", curve_too_long=too_long)
         if self.missing > total:
-            return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans", curve_too_long=True)
+            return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans", curve_too_long=too_long)
         pair_mean = sum(pair.sums) / total
         if pair_mean > max_gap_m:
             return CountEstimate(None, self.curve_length_m / pair_mean, False,
