@@ -168,7 +168,7 @@ def test_geometric_schedule_needs_a_few_curves_where_the_paper_needs_dozens() ->
 
 def test_polish_grows_with_the_square_of_the_curve_up_to_its_cap() -> None:
     """The densest fleet's longest spacing wave decays at K (2 pi d_min / L)^2: T_polish ~ L^2."""
-    spec = parse_mission(square_mission_document(side_m=2500.0)).spec
+    spec = parse_mission(square_mission_document(side_m=2500.0, radar_range_m=100.0)).spec  # 2 d_min > d_s
     ata = spec.ata
     mean_gain = ata.polish_gain_1_s * (1.0 + ata.polish_gain_end) / 2.0
 
@@ -178,12 +178,53 @@ def test_polish_grows_with_the_square_of_the_curve_up_to_its_cap() -> None:
     lengths = [2000.0, 4000.0, 8000.0]
     windows = [plan.polish_window_s(spec, length) for length in lengths]
     for length, window in zip(lengths, windows, strict=True):
-        expected = max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * plan.spacing_window_s(spec, length),
-                       min(wave_s(length), ata.max_polish_fraction * plan.spacing_window_s(spec, length)))
-        assert window == pytest.approx(expected)
-        assert plan.measure_window_s(spec, length) == pytest.approx(max(ata.measure_s, ata.measure_fraction * window))
+        assert plan.slowest_wave_s(spec, length) == pytest.approx(wave_s(length))  # 2 d_min > d_s: no second neighbours
+        assert window >= min(wave_s(length), ata.max_polish_fraction * plan.spacing_window_s(spec, length))
+        assert window >= ata.polish_fraction * plan.spacing_window_s(spec, length)
+        assert plan.measure_window_s(spec, length) >= ata.measure_fraction * window
+        assert window - plan.measure_window_s(spec, length) >= 30.0 * ata.gap_filter_s  # settled before measuring
     assert windows[1] > 1.5 * windows[0]  # the L^2 term, not the share of Lemma 2's window, rules here
     assert windows[2] == pytest.approx(ata.max_polish_fraction * plan.spacing_window_s(spec, 8000.0))
+
+
+def test_the_slowest_wave_is_the_densest_fleet_without_second_neighbours() -> None:
+    """Where the densest fleet sees its second neighbours, its law is five times stiffer on long
+    waves, and the slowest mode is that of the densest fleet that does not see them."""
+    spec = parse_mission(square_mission_document(side_m=2500.0, radar_range_m=150.0)).spec
+    dense = dataclasses.replace(spec, ata=dataclasses.replace(spec.ata, min_spacing_m=40.0))
+    ata = dense.ata
+    length_m = 3000.0
+    reach_m = ata.spacing_limit_fraction * 150.0
+    n_pairs = 2.0 * length_m / reach_m
+    nearest = ata.polish_decay * (n_pairs / (2 * math.pi)) ** 2 / (ata.polish_gain_1_s * (1 + ata.polish_gain_end) / 2)
+    assert plan.slowest_wave_s(dense, length_m) == pytest.approx(nearest)
+    assert plan.slowest_wave_s(dense, length_m) < ata.polish_decay * (length_m / 40.0 / (2 * math.pi)) ** 2 / (
+        ata.polish_gain_1_s * (1 + ata.polish_gain_end) / 2)  # what the densest fleet would need without them
+
+
+def test_the_measuring_window_follows_the_radar_noise_in_n() -> None:
+    """n sigma / d per scan sets the window: the built-in mission keeps its 90 s, copters need far less."""
+    monterey = load_mission(MONTEREY).spec
+    window_s = plan.measure_window_s(monterey, plan.first_length_m(monterey))
+    assert window_s == pytest.approx(plan.MAX_NOISE_MEASURE_S)
+    quiet = dataclasses.replace(monterey, sensors=dataclasses.replace(monterey.sensors, radar_sigma_m=1.0))
+    assert plan.noise_measure_s(quiet, plan.first_length_m(quiet)) < window_s / 4.0
+    assert plan.noise_measure_s(monterey, 1000.0) < window_s / 4.0  # a short curve carries a small fleet
+    fixed = dataclasses.replace(monterey, ata=dataclasses.replace(monterey.ata, measure_s=90.0, min_polish_s=150.0))
+    assert plan.measure_window_s(fixed, 1000.0) == pytest.approx(90.0)  # a mission's own figures still rule
+    assert plan.polish_window_s(fixed, 1000.0) == pytest.approx(150.0)
+
+
+def test_a_curves_first_flight_is_optimistic() -> None:
+    spec = load_mission(MONTEREY).spec
+    length_m = plan.first_length_m(spec)
+    first = plan.plan_iteration(spec, 0, length_m, 0.0, full=False)
+    again = plan.plan_iteration(spec, 1, length_m, first.t_retry_s, from_length_m=length_m, full=True)
+    lemma_2 = plan.spacing_window_s(spec, first.curve.length_m)
+    assert first.t_polish_s - first.t_spacing_s == pytest.approx(plan.OPTIMISTIC_SPACING_FRACTION * lemma_2)
+    assert again.t_polish_s - again.t_spacing_s == pytest.approx(lemma_2)
+    # From the curves the fleet just flew, the transit is a turn-round, not a crossing of the area.
+    assert again.t_spacing_s - again.t_start_s < 0.6 * (first.t_spacing_s - first.t_start_s)
 
 
 def test_fleet_size_hint_starts_short() -> None:

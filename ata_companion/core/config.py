@@ -82,8 +82,8 @@ class AtaParams:
     polish_fraction: float = 0.5
     polish_decay: float = 5.0  # e-folds the slowest spacing mode gets over the polish
     max_polish_fraction: float = 1.5  # ... within this share of Lemma 2's window
-    min_polish_s: float = 150.0
-    measure_s: float = 90.0  # the shortest window n is estimated over
+    min_polish_s: float | None = None  # None: the measuring window and the filters' settling (plan.polish_window_s)
+    measure_s: float | None = None  # None: from the radar noise in n (plan.measure_window_s)
     measure_fraction: float = 0.5  # ... or this share of the polish, if longer (long curves)
     polish_gain_1_s: float = 2.0
     polish_gain_end: float = 0.15

@@ -7,7 +7,9 @@ only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the w
 
     waiting     before t0: no setpoints (the autopilot keeps flying its own mode)
     transit     Step 2: a Dubins path to the common curve Q_k, then track it at v_f
-    spacing     Step 3: the paper's bang-bang law on the radar gaps d_f, d_h
+    spacing     Step 3: the paper's bang-bang law on the radar gaps d_f, d_h, for a third of
+                Lemma 2's window on a curve's first flight (optimistic), for all of it when the
+                same curve is flown again
     polish      Step 3, fixed: a proportional law on filtered gaps kills the period-2 chatter;
                 its last T_measure estimate n = L_k / d_n; at its end the aircraft decides
                 or abstains (``Decision``)
@@ -18,7 +20,8 @@ only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the w
                 whose neighbour was out of range hold Q_k (``recheck_hold``), those only unsure
                 of n fly the inner curve Q''_k the other way (``recheck_inner``), the decided
                 ones stay on Q'_k (``recheck_grown``); everyone off Q_k counts traffic on it
-    to_subtask  the check passed: fly to the subtask trajectory and take the rank's slot
+    to_subtask  the check passed: fly to the subtask trajectory and take the slot of the
+                subtask's train (``core.station``: lined up where its members join)
     on_station  in the slot (the null subtask holds on Q'_k)
     failed      the common "cannot allocate" outcome: keep flying the last curve
 
@@ -38,6 +41,12 @@ Rules that make the fleet agree without talking:
   crowds the fleet; the hint's first curve, only noisy twice, gives way to the largest
   (``after_noise_m``: the fleet is denser than that curve was planned for). When the next
   curve is inadmissible or the iteration cap is reached, every aircraft fails the same way.
+- A curve's first flight is optimistic: its spacing window fits a fleet that arrived
+  scattered, not one bunch. After it, a neighbour out of range may only mean the fleet has not
+  spread yet, so only an aircraft that saw no neighbour at all (or gaps near the radar range)
+  holds Q_k in the recheck and makes the fleet shrink; anything else flies the same curve
+  again with Lemma 2's whole window, where the paper's guarantee holds again. A curve flown
+  again is always flown with the whole window.
 """
 
 from __future__ import annotations
@@ -547,7 +556,8 @@ class AtaMachine:
         if self._decided:
             self._transition(RECHECK_GROWN, t_s, "check failed: stay on Q'_k and count who holds Q_k")
         elif self._decision is not None and self._decision.curve_too_long:
-            self._transition(RECHECK_HOLD, t_s, "check failed, a neighbour was out of range: hold Q_k")
+            why = "a neighbour was out of range" if self.plan.full else "no neighbour was in range"
+            self._transition(RECHECK_HOLD, t_s, f"check failed, {why}: hold Q_k")
         else:
             self._route = self._route_to(self.plan.inner)
             self._transition(RECHECK_INNER, t_s, "check failed, unsure of n: fly Q''_k the other way")

@@ -5,11 +5,13 @@ plans; that shared arithmetic is the only coordination the fleet has after the t
 
 Per iteration k (all times common GPS time, from ``t_start_s`` = t_k):
 
-    transit  [t_k, +T_t)       fly to Q_k (Lemma 1's bound, with slack for tracking)
-    spacing  [.., +T_space)     the paper's bang-bang law for Lemma 2's L_k / ((k_up-1) v_f)
+    transit  [t_k, +T_t)       fly to Q_k (Lemma 1's bound from the farthest start, with slack)
+    spacing  [.., +T_space)     the paper's bang-bang law for Lemma 2's L_k / ((k_up-1) v_f), or
+                                on a curve's first flight for a share of it (``full`` False)
     polish   [.., +T_polish)    the proportional law; its last T_measure estimate n
     check    [.., +T_check)     decided aircraft fly Q'_k the other way and count traffic on
-                                Q_k from ``t_count_s``, when every one of them has arrived;
+                                Q_k from ``t_count_s``, when every one of them has turned
+                                round, until each has met every aircraft holding Q_k;
                                 no traffic: the allocation holds, and the plan ends at ``t_end_s``
     recheck  [t_end, t_retry)   only after a failed check, and only if Q_k has an inner curve
                                 Q''_k: aircraft unsure of n fly Q''_k the other way, those
@@ -176,39 +178,108 @@ def spacing_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> f
     return lemma_2 if full else OPTIMISTIC_SPACING_FRACTION * lemma_2
 
 
-def polish_window_s(spec: MissionSpec, length_m: float) -> float:
-    """T_polish: a share of Lemma 2's window, and long enough for the slowest spacing mode.
+MEASURE_SE_SQRT_S = 0.42
+"""The n estimate's standard error over a window of T s is this / sqrt(T) times the radar's
+noise in n per scan, n sigma_r / d_n: measured on the built-in mission (n = 32, 84 m gaps,
+3 m radar, 10 scans per second) as +-0.05 over 90 s. A slower radar needs a longer window
+(``ata.measure_s``)."""
+
+MEASURE_TARGET_SE = 1.0 / 16.0
+"""The measuring window is long enough for the densest fleet's estimate to reach this
+standard error: four of them leave a quarter of the 0.5 to the next integer. For the
+built-in mission's first curve (36 aircraft at d_min = 75 m) that is 91 s, the 90 s the
+mission had as a fixed minimum; the copter mission's 180 m curve (fleet-size hint 4) 20 s."""
+
+MIN_MEASURE_S = 10.0
+"""Never shorter: the estimator needs four 2 s blocks in each half-window's batch means."""
+
+MAX_NOISE_MEASURE_S = 90.0
+"""The noise rule never asks more than this, the window the built-in mission's 3 m radar needs
+on its first curve: a long curve, whose densest fleet would ask for far more (~ L^2), takes
+its long window from ``measure_fraction`` of its long polish instead, as it always did."""
+
+POLISH_SETTLE_FILTERS = 30.0
+"""The polish runs this many gap-filter time constants before the measuring window starts:
+the filters, the lowered gain and the phase steering settle (30 s with the 1 s filter)."""
+
+SPAN_STIFFNESS = 5.0
+"""How much faster the polish damps the longest spacing wave with both second neighbours
+in range: the combined law's eigenvalue is (1 + 4) times the nearest-neighbour one."""
+
+SPAN_NOISE_FACTOR = 0.5
+"""The span of four gaps carries the same two range errors as the pair's two: half the noise in n."""
+
+
+def polish_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
+    """T_polish: a share of the spacing window, and long enough for the slowest spacing mode.
 
     A nearest-neighbour law damps the longest wave of n aircraft at K (2 pi / n)^2 only, and
     under radar noise the bang-bang phase leaves that wave excited (its sign decisions see
-    the local second difference, not the wave). The densest fleet the curve may carry is
-    n = L_k / d_min, so the polish lasts at least ``polish_decay`` e-folds of that mode at
-    the schedule's mean gain: ~ L_k^2, but at most ``max_polish_fraction`` of Lemma 2's
-    window, so the long first curves of an unknown fleet (mostly too long for it) do not
-    cost hours. Measured at n = 128 on 8.2 km with noise: half of Lemma 2's window left
-    every aircraft unsure of n; 1.0x of it, 3 of 128; 1.44x, none for one seed, 27 for
-    another (which the lower end gain with second neighbours, ``polish_gain_end_span``,
-    brought to none).
+    the local second difference, not the wave). So the polish lasts at least
+    ``polish_decay`` e-folds of the slowest mode of any fleet the curve may carry
+    (``slowest_wave_s``), but at most ``max_polish_fraction`` of Lemma 2's window, so the
+    long first curves of an unknown fleet (mostly too long for it) do not cost hours.
+    Measured at n = 128 on 8.2 km with noise: half of Lemma 2's window left every aircraft
+    unsure of n; 1.0x of it, 3 of 128; 1.44x, none for one seed, 27 for another (which the
+    lower end gain with second neighbours, ``polish_gain_end_span``, brought to none).
+
+    It also holds the measuring window and ``POLISH_SETTLE_FILTERS`` gap-filter constants
+    before it (or ``ata.min_polish_s`` if the mission sets one), and ``polish_fraction`` of
+    this flight's spacing window (``full`` False: the optimistic share).
     """
     ata = spec.ata
-    mean_gain_1_s = ata.polish_gain_1_s * (1.0 + ata.polish_gain_end) / 2.0
-    spacing_s = spacing_window_s(spec, length_m)
-    longest_wave_s = 0.0
-    if mean_gain_1_s > 0.0:
-        longest_wave_s = ata.polish_decay * (length_m / (2.0 * math.pi * ata.min_spacing_m)) ** 2 / mean_gain_1_s
-    longest_wave_s = min(longest_wave_s, ata.max_polish_fraction * spacing_s)
-    return max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * spacing_s, longest_wave_s)
+    spacing_s = spacing_window_s(spec, length_m, full)
+    longest_wave_s = min(slowest_wave_s(spec, length_m), ata.max_polish_fraction * spacing_window_s(spec, length_m))
+    floor_s = ata.min_polish_s
+    if floor_s is None:
+        floor_s = noise_measure_s(spec, length_m) + POLISH_SETTLE_FILTERS * ata.gap_filter_s
+    return max(floor_s, ata.polish_fraction * spacing_s, longest_wave_s)
 
 
-def measure_window_s(spec: MissionSpec, length_m: float) -> float:
-    """T_measure: ``measure_s``, or ``measure_fraction`` of the polish if that is longer.
+def slowest_wave_s(spec: MissionSpec, length_m: float) -> float:
+    """``polish_decay`` e-folds of the slowest spacing mode of any fleet the curve may carry.
+
+    The mode of n aircraft decays at K (2 pi / n)^2 with the neighbours alone, and
+    ``SPAN_STIFFNESS`` times faster where the second neighbours are in radar range too (gaps
+    below half the spacing limit), at the gain schedule's mean. The densest fleet is L_k /
+    d_min; the slowest mode is that fleet's, or the densest one whose second neighbours are
+    out of range, whichever is slower: ~ L_k^2 either way.
+    """
+    ata = spec.ata
+    n_max = length_m / ata.min_spacing_m
+    reach_m = ata.spacing_limit_fraction * spec.sensors.radar_range_m
+    n_pairs = min(n_max, 2.0 * length_m / reach_m)  # the densest fleet without second neighbours
+    slowest_s = 0.0
+    for n, stiffness, end in ((n_pairs, 1.0, ata.polish_gain_end), (n_max, SPAN_STIFFNESS, ata.polish_gain_end_span)):
+        if n > n_pairs or stiffness == 1.0:
+            mean_gain_1_s = ata.polish_gain_1_s * (1.0 + end) / 2.0
+            if mean_gain_1_s > 0.0:
+                slowest_s = max(slowest_s, ata.polish_decay * (n / (2.0 * math.pi)) ** 2 / (stiffness * mean_gain_1_s))
+    return slowest_s
+
+
+def noise_measure_s(spec: MissionSpec, length_m: float) -> float:
+    """The window over which the densest fleet's n estimate reaches ``MEASURE_TARGET_SE``."""
+    ata = spec.ata
+    if ata.measure_s is not None:
+        return ata.measure_s
+    n_max = length_m / ata.min_spacing_m
+    per_scan = n_max * spec.sensors.radar_sigma_m / ata.min_spacing_m
+    if 2.0 * ata.min_spacing_m < ata.spacing_limit_fraction * spec.sensors.radar_range_m:
+        per_scan *= SPAN_NOISE_FACTOR  # the densest fleet counts on the span
+    return min(MAX_NOISE_MEASURE_S, max(MIN_MEASURE_S, (MEASURE_SE_SQRT_S * per_scan / MEASURE_TARGET_SE) ** 2))
+
+
+def measure_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
+    """T_measure: long enough for the radar noise in n, or ``measure_fraction`` of the polish.
 
     The radar noise in n = L / d_n grows as n^2 / L: a long curve carrying a large fleet
     needs the longer average its longer polish allows (at n = 128 on 8.2 km, 90 s left the
-    standard error at 0.14 and every aircraft abstained).
+    standard error at 0.14 and every aircraft abstained). ``ata.measure_s``, if the mission
+    sets it, replaces the noise's window.
     """
     ata = spec.ata
-    return max(ata.measure_s, ata.measure_fraction * polish_window_s(spec, length_m))
+    return max(noise_measure_s(spec, length_m), ata.measure_fraction * polish_window_s(spec, length_m, full))
 
 
 def reach_grown_s(spec: MissionSpec, length_m: float | None = None) -> float:
@@ -415,7 +486,7 @@ def plan_iteration(
     grown = grown_for(spec, length_m)
     t_spacing = t_start_s + transit_window_s(spec, length_m, from_length_m)
     t_polish = t_spacing + spacing_window_s(spec, curve.length_m, full)
-    t_check = t_polish + polish_window_s(spec, curve.length_m)
+    t_check = t_polish + polish_window_s(spec, curve.length_m, full)
     t_count = t_check + reach_grown_s(spec, length_m)
     t_end = t_count + count_window_s(spec, grown.length_m)
     inner = inner_for(spec, length_m)
@@ -431,7 +502,7 @@ def plan_iteration(
         t_start_s=t_start_s,
         t_spacing_s=t_spacing,
         t_polish_s=t_polish,
-        t_measure_s=t_check - measure_window_s(spec, curve.length_m),
+        t_measure_s=t_check - measure_window_s(spec, curve.length_m, full),
         t_check_s=t_check,
         t_count_s=t_count,
         t_end_s=t_end,

@@ -33,6 +33,7 @@ class Schedule:
     def __init__(self, spec: MissionSpec) -> None:
         self.spec = spec
         self._plans: list[plan.CurvePlan | None] = []
+        self._requested: list[float] = []  # each planned iteration's requested length
         self._lengths: dict[int, float] = {}
 
     def note_length(self, k: int, length_m: float) -> None:
@@ -48,13 +49,17 @@ class Schedule:
                 return None
             index = len(self._plans)
             if not self._plans:
-                length_m, start_s = plan.first_length_m(self.spec), 0.0
+                length_m, start_s, from_m = self._lengths.get(0, plan.first_length_m(self.spec)), 0.0, None
             else:
                 previous = self._plans[-1]
                 assert previous is not None
-                length_m = self._lengths.get(index, plan.next_length_m(self.spec, previous.length_m))
+                from_m = self._requested[index - 1]
+                length_m = self._lengths.get(index, plan.next_length_m(self.spec, from_m))
                 start_s = previous.t_retry_s
-            self._plans.append(plan.plan_iteration(self.spec, index, length_m, start_s))
+            # As the machine plans it: a curve's first flight is optimistic, a second one has the whole window.
+            self._plans.append(plan.plan_iteration(self.spec, index, length_m, start_s, from_m, full=from_m == length_m))
+            del self._requested[index:]
+            self._requested.append(length_m)
         return self._plans[k]
 
     def check_end_s(self, k: int) -> float | None:

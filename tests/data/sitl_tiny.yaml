@@ -1,6 +1,7 @@
 # A small, quick mission for the end-to-end --sitl test: four quadrotors over a 200 m square
-# split 2/1/1 over three circles. Short windows (a fleet-size hint that makes the first curve
-# feasible, a short polish) keep a run near five simulated minutes.
+# split 2/1/1 over three circles. A fleet-size hint makes the first curve feasible; the
+# windows follow the mission's scale (a 216 m curve), so a run takes about three simulated
+# minutes.
 name: sitl_tiny
 origin: {lat_deg: 47.3977, lon_deg: 8.5456, alt_m: 488.0}
 
@@ -25,8 +26,6 @@ ata:
   direction: ccw
   min_spacing_m: 15.0
   fleet_size_hint: 4
-  min_polish_s: 60.0
-  measure_s: 30.0
 
 subtasks:
   - id: north
