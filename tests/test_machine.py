@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 from ata_companion import lockstep
@@ -241,9 +244,64 @@ def test_step_4_counts_traffic_moving_along_q_k(monterey: Mission) -> None:
     machine, p = _checking_machine(monterey)
     s0 = 100.0
     own = p.grown.point_at(p.grown.project(*_xy(p.curve.point_at(s0))).s_m)
-    track = [_xy(p.curve.point_at(s0 + 1.8 * k)) for k in range(4)]  # 18 m/s along Q_k
-    _feed(machine, (own.x_m, own.y_m), track, p.t_count_s + 1.0)
+    track = [_xy(p.curve.point_at(s0 + 1.8 * k)) for k in range(20)]  # 18 m/s along Q_k for 2 s
+    _feed(machine, (own.x_m, own.y_m), track[:8], p.t_count_s + 1.0)
+    assert machine._check_counter == 0  # not yet followed for a second
+    _feed(machine, (own.x_m, own.y_m), track[8:], p.t_count_s + 1.8)
     assert machine._check_counter == 1
+
+
+def _passing(p, seed: int, holder_speed_m_s: float, miss: float = 0.1, sigma_m: float = 3.0, seconds: float = 12.0):
+    """Scans of one contact seen by a counter flying Q'_k at v_f: (t, own x, own y, dx, dy), noisy, with misses.
+
+    The contact flies Q_k at ``holder_speed_m_s`` (negative: against Q_k's direction, 20 m
+    inside the band's edge, as a decided aircraft still turning round onto Q'_k).
+    """
+    rng = np.random.default_rng(seed)
+    s_counter = p.grown.project(*_xy(p.curve.point_at(300.0))).s_m
+    scans = []
+    for k in range(int(seconds / 0.1)):
+        t = 0.1 * k
+        own = p.grown.point_at(s_counter + 18.0 * t)
+        if holder_speed_m_s > 0:
+            target = p.curve.point_at(300.0 - 110.0 + holder_speed_m_s * t)
+            x, y = target.x_m, target.y_m
+        else:
+            target = p.grown.point_at(s_counter - 60.0 + 18.0 * t)
+            frame = p.curve.project(target.x_m, target.y_m)
+            on = p.curve.point_at(frame.s_m)
+            toward = math.atan2(target.y_m - on.y_m, target.x_m - on.x_m)
+            x, y = on.x_m + 30.0 * math.cos(toward), on.y_m + 30.0 * math.sin(toward)  # 30 m off Q_k, in the band
+        if rng.random() < miss:
+            scans.append((t, own.x_m, own.y_m, None, None))
+            continue
+        rng_m, bearing = math.hypot(x - own.x_m, y - own.y_m), math.atan2(y - own.y_m, x - own.x_m)
+        rng_m += rng.normal(0.0, sigma_m)
+        bearing += rng.normal(0.0, math.radians(0.5))
+        scans.append((t, own.x_m, own.y_m, rng_m * math.cos(bearing), rng_m * math.sin(bearing)))
+    return scans
+
+
+def _feed_scans(machine: AtaMachine, scans, t0_s: float) -> None:
+    for t, x, y, dx, dy in scans:
+        machine.observe(OwnState(t0_s + t, x, y, 0.0, 18.0))
+        machine.observe(Contacts(t0_s + t, () if dx is None else (dx,), () if dy is None else (dy,)))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_step_4_counts_a_holder_through_radar_noise_and_misses(monterey: Mission, seed: int) -> None:
+    machine, p = _checking_machine(monterey)
+    _feed_scans(machine, _passing(p, seed, holder_speed_m_s=18.0), p.t_count_s + 1.0)
+    assert machine._check_counter >= 1
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_step_4_never_counts_a_noisy_contact_flying_the_other_way_inside_the_band(monterey: Mission, seed: int) -> None:
+    """A decided aircraft not yet out of Q_k's band, flying Q'_k's way: radar noise makes single
+    scans jump forward along Q_k, never a second's worth of them."""
+    machine, p = _checking_machine(monterey)
+    _feed_scans(machine, _passing(p, seed, holder_speed_m_s=-18.0, miss=0.1, sigma_m=3.0), p.t_count_s + 1.0)
+    assert machine._check_counter == 0
 
 
 def test_step_4_ignores_q_prime_traffic_and_single_false_tracks(monterey: Mission) -> None:
@@ -252,13 +310,13 @@ def test_step_4_ignores_q_prime_traffic_and_single_false_tracks(monterey: Missio
     own = p.grown.point_at(p.grown.project(*_xy(p.curve.point_at(s0))).s_m)
     # Another decided aircraft on Q'_k, flying Q'_k's way (against Q_k): never counted.
     start = p.grown.project(own.x_m, own.y_m).s_m + 60.0
-    other = [_xy(p.grown.point_at(start + 1.8 * k)) for k in range(6)]
+    other = [_xy(p.grown.point_at(start + 1.8 * k)) for k in range(20)]
     _feed(machine, (own.x_m, own.y_m), other, p.t_count_s + 1.0)
     # A contact on Q_k moving against Q_k's direction: not an aircraft still on Q_k.
-    backwards = [_xy(p.curve.point_at(s0 - 1.8 * k)) for k in range(6)]
+    backwards = [_xy(p.curve.point_at(s0 - 1.8 * k)) for k in range(20)]
     _feed(machine, (own.x_m, own.y_m), backwards, p.t_count_s + 10.0)
     # A false track that shows up once per scan at random places on Q_k.
-    scattered = [_xy(p.curve.point_at(s0 + 200.0 * k)) for k in range(6)]
+    scattered = [_xy(p.curve.point_at(s0 + 200.0 * k)) for k in range(12)]
     _feed(machine, (own.x_m, own.y_m), scattered, p.t_count_s + 20.0)
     assert machine._check_counter == 0
 
@@ -267,7 +325,7 @@ def test_step_4_counts_nothing_before_the_common_start(monterey: Mission) -> Non
     machine, p = _checking_machine(monterey)
     s0 = 100.0
     own = p.grown.point_at(p.grown.project(*_xy(p.curve.point_at(s0))).s_m)
-    track = [_xy(p.curve.point_at(s0 + 1.8 * k)) for k in range(6)]
+    track = [_xy(p.curve.point_at(s0 + 1.8 * k)) for k in range(30)]
     _feed(machine, (own.x_m, own.y_m), track, p.t_count_s - 5.0)
     assert machine._check_counter == 0
 

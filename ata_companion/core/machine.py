@@ -143,6 +143,15 @@ others can report it (``core.watch``); the train still sweeps the whole trajecto
 STATION_SETTLE_S = 20.0
 """After the last member can have reached its slot, before the station watch starts."""
 
+COUNT_TRACK_S = 1.0
+"""Step 4 counts a track only once it has been followed this long (ten radar scans)."""
+
+COUNT_ADVANCE_FRACTION = 0.5
+"""... and only if it advanced along Q_k at this share of v_f on average over that time."""
+
+COUNT_COAST_S = 0.5
+"""A track survives this long without a radar return: a radar misses one scan in ten."""
+
 PHASE_SPEED_M_S = 0.5
 """Peak speed of the phase steering: gentle next to the spacing law."""
 
@@ -199,8 +208,8 @@ class AtaMachine:
         self._air_speed_m_s: float | None = None  # the last airspeed commanded
         self._position = _AlongTrackSmoother()
         self._check_counter = 0
-        self._tracks: list[tuple[float, float, float, int]] = []  # (x_m, y_m, s_m, hits) on Q_k
-        self._last_scan_t_s: float | None = None
+        # Step 4's tracks on Q_k: (x_m, y_m, s_m, t_s last seen, s_m and t_s first seen, hits, counted)
+        self._tracks: list[tuple[float, float, float, float, float, float, int, bool]] = []
         self._decision: Decision | None = None  # this curve's, once taken
         self._station_curve: ClosedCurve | None = None
         self._train: station.Train | None = None
@@ -339,26 +348,43 @@ class AtaMachine:
     def _count_traffic(self, t_s: float, on_curve: list[tuple[float, float, float]]) -> None:
         """Step 4's counter: aircraft still moving along Q_k in its direction.
 
-        A contact counts once it has been seen on three consecutive scans inside the band
-        around Q_k, each time moving along Q_k's direction at a plausible speed; single false
-        tracks and decided aircraft crossing on Q'_k the other way never count.
+        Each contact inside the band around Q_k joins the nearest track it can be (within the
+        distance an aircraft can fly since that track was last seen, plus the radar noise); a
+        track outlives ``COUNT_COAST_S`` of radar misses. It counts once, when it has been
+        seen on three scans over at least ``COUNT_TRACK_S`` and has advanced along Q_k at
+        ``COUNT_ADVANCE_FRACTION`` of v_f on average: an aircraft holding Q_k does (at v_f),
+        while false tracks, a decided aircraft on Q'_k flying the other way, or one still
+        crossing the band on its way to Q'_k never do, however the radar noise makes single
+        scans jump (a scan-to-scan test alone let a 3 m range noise turn a contact flying the
+        other way into "traffic" on a few scans in a hundred).
         """
         curve = self.plan.curve
-        dt_s = 0.0 if self._last_scan_t_s is None else t_s - self._last_scan_t_s
-        self._last_scan_t_s = t_s
-        tracks: list[tuple[float, float, float, int]] = []
-        gate_m = self.mission.vehicle.max_speed_m_s * max(dt_s, 0.1) * 2.0 + 4.0 * self.mission.sensors.radar_sigma_m
-        min_advance_m = 0.5 * self.mission.vehicle.cruise_speed_m_s * dt_s
-        previous = self._tracks if dt_s > 0.0 else []
+        sigma_m = self.mission.sensors.radar_sigma_m
+        max_speed_m_s = self.mission.vehicle.max_speed_m_s
+        live = [track for track in self._tracks if t_s - track[3] <= COUNT_COAST_S and t_s > track[3]]
+        taken: set[int] = set()
+        tracks: list[tuple[float, float, float, float, float, float, int, bool]] = []
         for x, y, s_m in on_curve:
-            hits = 1
-            for px, py, ps, phits in previous:
-                if math.hypot(x - px, y - py) <= gate_m and curve.signed_distance_m(ps, s_m) >= min_advance_m:
-                    hits = phits + 1
-                    break
-            tracks.append((x, y, s_m, hits))
-            if hits == 3:
-                self._check_counter += 1
+            best, best_m = -1, math.inf
+            for index, (px, py, _, pt, _, _, _, _) in enumerate(live):
+                gate_m = max_speed_m_s * max(t_s - pt, 0.1) * 2.0 + 4.0 * sigma_m
+                distance_m = math.hypot(x - px, y - py)
+                if distance_m <= gate_m and distance_m < best_m and index not in taken:
+                    best, best_m = index, distance_m
+            if best < 0:
+                tracks.append((x, y, s_m, t_s, s_m, t_s, 1, False))
+                continue
+            taken.add(best)
+            _, _, _, _, s0_m, t0_s, hits, counted = live[best]
+            hits += 1
+            age_s = t_s - t0_s
+            if not counted and hits >= 3 and age_s >= COUNT_TRACK_S:
+                advance_m = curve.signed_distance_m(s0_m, s_m)
+                if advance_m >= COUNT_ADVANCE_FRACTION * self.mission.vehicle.cruise_speed_m_s * age_s:
+                    self._check_counter += 1
+                    counted = True
+            tracks.append((x, y, s_m, t_s, s0_m, t0_s, hits, counted))
+        tracks.extend(track for index, track in enumerate(live) if index not in taken)  # coasting through a miss
         self._tracks = tracks
 
     # -- the clock ------------------------------------------------------------------------
@@ -602,7 +628,6 @@ class AtaMachine:
     def _reset_counter(self) -> None:
         self._check_counter = 0
         self._tracks = []
-        self._last_scan_t_s = None
 
     def _assign(self, t_s: float) -> None:
         self._outputs.append(Assigned(t_s, self.plan.iteration, self.subtask_id, self.rank, self.members))
