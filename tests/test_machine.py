@@ -295,6 +295,24 @@ def test_step_4_counts_a_holder_through_radar_noise_and_misses(monterey: Mission
     assert machine._check_counter >= 1
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_step_4_never_counts_false_tracks_strung_together(monterey: Mission, seed: int) -> None:
+    """One false track a scan (five times the ``sensors`` profile's rate), anywhere in Q_k's band
+    within radar range, for a minute: a coasting gate strings some into tracks, none counts."""
+    machine, p = _checking_machine(monterey)
+    rng = np.random.default_rng(seed)
+    s_counter = p.grown.project(*_xy(p.curve.point_at(300.0))).s_m
+    t0_s = p.t_count_s + 1.0
+    for k in range(600):
+        t = 0.1 * k
+        own = p.grown.point_at(s_counter + 18.0 * t)
+        s_own = p.curve.project(own.x_m, own.y_m).s_m
+        ghost = p.curve.point_at(s_own + rng.uniform(-140.0, 140.0))
+        machine.observe(OwnState(t0_s + t, own.x_m, own.y_m, 0.0, 18.0))
+        machine.observe(Contacts(t0_s + t, (ghost.x_m - own.x_m,), (ghost.y_m - own.y_m,)))
+    assert machine._check_counter == 0
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_step_4_never_counts_a_noisy_contact_flying_the_other_way_inside_the_band(monterey: Mission, seed: int) -> None:
     """A decided aircraft not yet out of Q_k's band, flying Q'_k's way: radar noise makes single

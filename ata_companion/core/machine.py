@@ -152,6 +152,11 @@ COUNT_ADVANCE_FRACTION = 0.5
 COUNT_COAST_S = 0.5
 """A track survives this long without a radar return: a radar misses one scan in ten."""
 
+COUNT_SEEN_FRACTION = 0.6
+"""... and must have been seen on this share of the scans since it began: an aircraft is seen on
+nine in ten, while false tracks (0.2 a scan in the ``sensors`` profile) that a coasting gate
+strings together are seen on three in ten."""
+
 PHASE_SPEED_M_S = 0.5
 """Peak speed of the phase steering: gentle next to the spacing law."""
 
@@ -208,8 +213,9 @@ class AtaMachine:
         self._air_speed_m_s: float | None = None  # the last airspeed commanded
         self._position = _AlongTrackSmoother()
         self._check_counter = 0
-        # Step 4's tracks on Q_k: (x_m, y_m, s_m, t_s last seen, s_m and t_s first seen, hits, counted)
-        self._tracks: list[tuple[float, float, float, float, float, float, int, bool]] = []
+        # Step 4's tracks on Q_k: (x_m, y_m, s_m, t_s last seen, s_m, t_s and scan first seen, hits, counted)
+        self._tracks: list[tuple[float, float, float, float, float, float, int, int, bool]] = []
+        self._scans_counted = 0
         self._decision: Decision | None = None  # this curve's, once taken
         self._station_curve: ClosedCurve | None = None
         self._train: station.Train | None = None
@@ -351,7 +357,7 @@ class AtaMachine:
         Each contact inside the band around Q_k joins the nearest track it can be (within the
         distance an aircraft can fly since that track was last seen, plus the radar noise); a
         track outlives ``COUNT_COAST_S`` of radar misses. It counts once, when it has been
-        seen on three scans over at least ``COUNT_TRACK_S`` and has advanced along Q_k at
+        followed for ``COUNT_TRACK_S``, seen on ``COUNT_SEEN_FRACTION`` of the scans, and has advanced along Q_k at
         ``COUNT_ADVANCE_FRACTION`` of v_f on average: an aircraft holding Q_k does (at v_f),
         while false tracks, a decided aircraft on Q'_k flying the other way, or one still
         crossing the band on its way to Q'_k never do, however the radar noise makes single
@@ -361,29 +367,31 @@ class AtaMachine:
         curve = self.plan.curve
         sigma_m = self.mission.sensors.radar_sigma_m
         max_speed_m_s = self.mission.vehicle.max_speed_m_s
+        self._scans_counted += 1
+        scan = self._scans_counted
         live = [track for track in self._tracks if t_s - track[3] <= COUNT_COAST_S and t_s > track[3]]
         taken: set[int] = set()
-        tracks: list[tuple[float, float, float, float, float, float, int, bool]] = []
+        tracks: list[tuple[float, float, float, float, float, float, int, int, bool]] = []
         for x, y, s_m in on_curve:
             best, best_m = -1, math.inf
-            for index, (px, py, _, pt, _, _, _, _) in enumerate(live):
+            for index, (px, py, _, pt, _, _, _, _, _) in enumerate(live):
                 gate_m = max_speed_m_s * max(t_s - pt, 0.1) * 2.0 + 4.0 * sigma_m
                 distance_m = math.hypot(x - px, y - py)
                 if distance_m <= gate_m and distance_m < best_m and index not in taken:
                     best, best_m = index, distance_m
             if best < 0:
-                tracks.append((x, y, s_m, t_s, s_m, t_s, 1, False))
+                tracks.append((x, y, s_m, t_s, s_m, t_s, scan, 1, False))
                 continue
             taken.add(best)
-            _, _, _, _, s0_m, t0_s, hits, counted = live[best]
+            _, _, _, _, s0_m, t0_s, first_scan, hits, counted = live[best]
             hits += 1
             age_s = t_s - t0_s
-            if not counted and hits >= 3 and age_s >= COUNT_TRACK_S:
+            if not counted and age_s >= COUNT_TRACK_S and hits >= COUNT_SEEN_FRACTION * (scan - first_scan + 1):
                 advance_m = curve.signed_distance_m(s0_m, s_m)
                 if advance_m >= COUNT_ADVANCE_FRACTION * self.mission.vehicle.cruise_speed_m_s * age_s:
                     self._check_counter += 1
                     counted = True
-            tracks.append((x, y, s_m, t_s, s0_m, t0_s, hits, counted))
+            tracks.append((x, y, s_m, t_s, s0_m, t0_s, first_scan, hits, counted))
         tracks.extend(track for index, track in enumerate(live) if index not in taken)  # coasting through a miss
         self._tracks = tracks
 
