@@ -171,15 +171,18 @@ def test_the_hints_curve_found_only_noisy_twice_gives_way_to_the_largest(montere
     machine = AtaMachine(spec, 0.0)
     machine.observe(OwnState(0.0, 0.0, 0.0, 0.0, 18.0))
     machine.step(0.0)
-    lengths = []
-    for _ in range(3):  # every recheck found nobody holding Q_k
+    lengths, full = [], [machine.plan.full]
+    for _ in range(4):  # every recheck found nobody holding Q_k
         machine.phase = RECHECK_INNER
         machine._conclude_recheck(machine.plan.t_retry_s)
         checks = [o for o in machine.step(machine.plan.t_start_s) if isinstance(o, CheckResult)]
         lengths.append(checks[0].next_length_m)
+        full.append(machine.plan.full)
     first, largest = plan.first_length_m(spec), plan.largest_curve(spec).length_m
-    assert lengths == [first, largest, largest]
-    assert machine.plan.length_m == pytest.approx(largest, rel=1e-3) and machine.iteration == 3
+    # The optimistic first flight may only have been too short: two flights with the whole window count.
+    assert lengths == [first, first, largest, largest]
+    assert full == [False, True, True, False, True]  # each curve's first flight is optimistic, a second one is not
+    assert machine.plan.length_m == pytest.approx(largest, rel=1e-3) and machine.iteration == 4
 
 
 @pytest.mark.slow

@@ -195,3 +195,23 @@ def test_a_span_seen_on_too_few_scans_is_not_mixed_in() -> None:
     estimator = CountEstimator(128 * 64.0, 0.0, 90.0)
     _noisy_ring_scans(estimator, 64.0, 3.0, span_seen=0.5, seed=6)
     assert estimator.estimate(max_gap_m=142.0).basis == "pair"
+
+
+def _estimator_with(scans: int, front_m: float, behind_m: float, alone: bool) -> CountEstimator:
+    estimator = CountEstimator(2700.0, 0.0, 10.0)
+    for k in range(scans):
+        estimator.add(10.0 * k / scans, front_m, behind_m, alone=alone)
+    return estimator
+
+
+def test_a_neighbour_out_of_range_means_too_long_only_after_the_whole_window() -> None:
+    """After an optimistic window a bunch still spreading has a neighbour out of range at each
+    end: that is not yet evidence that the curve is too long; being alone is."""
+    one_sided = _estimator_with(100, 84.0, math.inf, alone=False)
+    assert one_sided.estimate(142.5).curve_too_long
+    assert not one_sided.estimate(142.5, alone_means_too_long=True).curve_too_long
+    alone = _estimator_with(100, math.inf, math.inf, alone=True)
+    assert alone.estimate(142.5, alone_means_too_long=True).curve_too_long
+    assert alone.estimate(142.5).curve_too_long
+    wide = _estimator_with(100, 146.0, 147.0, alone=False)  # gaps near the radar range: too long either way
+    assert wide.estimate(142.5, alone_means_too_long=True).curve_too_long

@@ -200,7 +200,7 @@ class AtaMachine:
         self._own: OwnState | None = None
         self._route: _Route | None = None
         self._length_m = plan.first_length_m(mission)
-        self._noise_rechecks = 0  # consecutive rechecks of this length that found only noise
+        self._noise_rechecks = 0  # consecutive "only noise" rechecks of this length after a whole window
         self._outputs: list[Output] = []
         self._gap_front_m = math.inf
         self._gap_behind_m = math.inf
@@ -615,7 +615,8 @@ class AtaMachine:
         if shrink:
             next_m, retry = plan.next_length_m(self.mission, self._length_m), "recheck: shorter curve"
         else:
-            self._noise_rechecks += 1
+            # Only a flight with Lemma 2's whole window counts: an optimistic one may have been too short.
+            self._noise_rechecks += current.full
             next_m = plan.after_noise_m(self.mission, self._length_m, self._noise_rechecks)
             retry = "recheck: same curve again" if current.full else "recheck: same curve again, with Lemma 2's whole window"
             if next_m != self._length_m:
