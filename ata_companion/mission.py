@@ -126,7 +126,7 @@ MAX_SIGMA_M = 100.0
 
 INLINE_POLYGONS = ("enu_m", "latlon_deg")
 CLOSED_SHAPES = ("racetrack", "circle", *INLINE_POLYGONS, *FORMATS)
-ROOT_KEYS = ("name", "origin", "area", "vehicle", "radar", "gps", "ata", "altitude", "subtasks", "simulation")
+ROOT_KEYS = ("name", "origin", "area", "launch", "vehicle", "radar", "gps", "ata", "altitude", "subtasks", "simulation")
 ALTITUDE_KEYS = ("curve_m", "band_m", "layer_m", "layers")
 ORIGIN_KEYS = ("lat_deg", "lon_deg", "alt_m")
 AREA_KEYS = (*INLINE_POLYGONS, *FORMATS)
@@ -200,6 +200,7 @@ def parse_mission(document: Any, path: str = "<memory>") -> Mission:
         sensors=sensors,
         ata=ata,
         altitude=_altitude(root, spec_without_subtasks),
+        launch_m=_launch(root, origin, area),
     )
     _check_feasible(spec, root)
     simulation = root.child("simulation", optional=True)
@@ -213,6 +214,24 @@ def parse_mission(document: Any, path: str = "<memory>") -> Mission:
         document=resolved,
         frame=frame,
     )
+
+
+def _launch(root: Node, origin: Origin, area: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...] | None:
+    """The optional ``launch`` polygon, inline (``enu_m`` or ``latlon_deg``), inside the area.
+
+    Where every aircraft is when the trigger's t0 comes: Step 2's first window is then sized
+    from its farthest point instead of the whole area's (``core.plan.transit_window_s``).
+    """
+    node = root.child("launch", optional=True)
+    if not node.value:
+        return None
+    node.known(INLINE_POLYGONS)
+    launch = _polygon(node, node.one_of(INLINE_POLYGONS), origin, References(Path(".")), AREA)
+    outside = Polygon(launch).difference(Polygon(area).buffer(1.0)).area
+    if outside > 0.0:
+        raise ConfigError(node.path, f"the launch area must lie inside the area ({outside:.0f} m^2 outside it)",
+                          [list(p) for p in launch])
+    return launch
 
 
 def _altitude(root: Node, spec: MissionSpec) -> AltitudePlan | None:

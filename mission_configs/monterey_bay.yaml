@@ -22,6 +22,12 @@ area:
   # Files are relative to this one; what they hold enters the mission hash, so copy them along.
   enu_m: [[-1300, -1000], [1100, -1000], [1300, -750], [1300, 1000], [-1300, 1000]]
 
+# Optional: where the fleet is when the trigger's start time comes, inline (enu_m or
+# latlon_deg), inside the area. Step 2's first window is then sized from its farthest point
+# (and the subtask trajectories', for a re-trigger on station) instead of the area's; the
+# simulators start the fleet there unless simulation.scatter says otherwise.
+#   launch: {enu_m: [[-1200, -900], [1000, -900], [1200, -700], [1200, 900], [-1200, 900]]}
+
 vehicle:
   frame: plane
   min_speed_m_s: 14.0
@@ -33,15 +39,6 @@ vehicle:
 radar:
   range_m: 150.0
   sigma_m: 3.0
-  elevation_fov_deg: 40.0     # the beam covers +-20 deg of elevation: neighbours must fly near level
-altitude:
-  # Metres above home. On the common curves and on station every aircraft flies at curve_m
-  # (band_m: how far apart two may still be in height; aircraft 75 m apart see +-27 m); where
-  # paths cross (to the curve, to the subtasks) each keeps its own layer above it, by system id.
-  curve_m: 120.0
-  band_m: 10.0
-  layer_m: 5.0
-  layers: 8
   elevation_fov_deg: 40.0     # the beam covers +-20 deg of elevation: neighbours must fly near level
 altitude:
   # Metres above home. On the common curves and on station every aircraft flies at curve_m

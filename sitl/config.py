@@ -159,7 +159,8 @@ def parse_mission(raw: Any, source: str = "<mission>") -> SitlMission:
     radar_fov_deg = reader.number(radar, "radar.elevation_fov_deg", lo=0.0, hi=180.0, strict_lo=True, default=180.0)
     gps = reader.mapping(raw, "gps", default={})
     gps_sigma_m = reader.number(gps, "gps.sigma_m", lo=0.0, default=0.0)
-    simulation = _simulation(reader, reader.mapping(raw, "simulation", default={}), origin, area, gps_sigma_m, radar_sigma_m)
+    launch = reader.polygon(raw["launch"], "launch", origin) if isinstance(raw.get("launch"), dict) else area
+    simulation = _simulation(reader, reader.mapping(raw, "simulation", default={}), origin, launch, gps_sigma_m, radar_sigma_m)
     return SitlMission(
         name=str(raw.get("name", Path(source).stem)),
         origin=origin,
@@ -177,17 +178,21 @@ def parse_mission(raw: Any, source: str = "<mission>") -> SitlMission:
 
 
 def _simulation(
-    reader: _Reader, sim: dict, origin: Origin, area: tuple[tuple[float, float], ...], gps_sigma_m: float,
+    reader: _Reader, sim: dict, origin: Origin, default_scatter: tuple[tuple[float, float], ...], gps_sigma_m: float,
     radar_sigma_m: float,
 ) -> Simulation:
-    """The ``simulation`` block, every key checked (a typo there would silently change a run)."""
+    """The ``simulation`` block, every key checked (a typo there would silently change a run).
+
+    Without a ``scatter`` the fleet starts in ``default_scatter``: the mission's launch area,
+    or its area.
+    """
     reader.known_keys(sim, "simulation", SIMULATION_KEYS)
     if "scatter" in sim:
         scatter_raw = reader.mapping(sim, "simulation.scatter")
         reader.known_keys(scatter_raw, "simulation.scatter", POLYGON_KEYS)
         scatter_area = reader.polygon(scatter_raw, "simulation.scatter", origin)
     else:
-        scatter_area = area
+        scatter_area = default_scatter
     noise_raw = reader.mapping(sim, "simulation.sensor_noise", default={})
     reader.known_keys(noise_raw, "simulation.sensor_noise", SENSOR_NOISE_KEYS)
     sensor_noise = SensorNoise(

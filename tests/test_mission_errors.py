@@ -71,6 +71,9 @@ MISTAKES = [
     Mistake("absurd radar range", "radar.range_m", 1e7, "radar.range_m", "10000000.0"),
     Mistake("absurd origin altitude", "origin.alt_m", 48800.0, "origin.alt_m", "48800.0"),
     Mistake("area vertex far away", "area.enu_m[0]", [-1e9, -800.0], "area.enu_m[0]", "[-1000000000.0, -800.0]"),
+    Mistake("launch area outside the area", "launch", {"enu_m": [[700, 700], [900, 700], [900, 900], [700, 900]]},
+            "launch", "inside the area"),
+    Mistake("launch area from a file", "launch", {"kml": "site.kml"}, "launch.kml", "known keys: enu_m, latlon_deg"),
     Mistake(
         "area vertex in degrees far away",
         "area",

@@ -244,3 +244,31 @@ def test_paper_bound_is_the_formula_of_eq_6() -> None:
     t_0 = l_0 / ((spec.vehicle.speed_up_factor - 1) * v_f)
     expected = math.ceil(l_0 / d_s) * (t_t + t_0 + (l_0 + 4 * math.pi * v_f / w + d_s) / v_f)
     assert plan.paper_bound_s(spec) == pytest.approx(expected)
+
+
+def test_a_launch_area_sizes_the_first_transit_and_the_trajectories_count_too() -> None:
+    """Where the fleet takes off bounds Step 2's first window; a re-trigger on station starts
+    from the subtask trajectories, so they are part of it."""
+    import copy
+
+    import yaml
+
+    document = yaml.safe_load(MONTEREY.read_text())
+    spec = load_mission(MONTEREY).spec
+    length_m = plan.first_length_m(spec)
+    corner = copy.deepcopy(document)
+    corner["launch"] = {"enu_m": [[-1250, -950], [-1050, -950], [-1050, -750], [-1250, -750]]}
+    near = copy.deepcopy(document)
+    near["launch"] = {"enu_m": [[-100, -900], [100, -900], [100, -700], [-100, -700]]}
+    whole = plan.transit_window_s(spec, length_m)
+    from_corner = plan.transit_window_s(parse_mission(corner, str(MONTEREY)).spec, length_m)
+    near_spec = parse_mission(near, str(MONTEREY)).spec
+    from_near = plan.transit_window_s(near_spec, length_m)
+    assert from_near < from_corner <= whole
+    curve = plan.curve_for(near_spec, length_m)
+    from shapely.geometry import LinearRing, Point
+
+    farthest_on_station_m = max(LinearRing(curve.vertices_m).distance(Point(p)) for s in spec.subtasks for p in s.trajectory_m)
+    v_f = spec.vehicle.cruise_speed_m_s
+    assert from_near >= (4 * math.pi * plan.transit_turn_radius_m(spec) + farthest_on_station_m) / v_f
+    assert plan.plan_iteration(near_spec, 0, length_m, 0.0).t_spacing_s == pytest.approx(from_near)

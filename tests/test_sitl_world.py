@@ -270,3 +270,17 @@ def test_grounded_aircraft_stay_put_and_relaunch_above_stall() -> None:
     fleet.command(18.0, 0.0)
     fleet.step(1.0)
     assert fleet.speed_m_s[0] == 18.0 and fleet.x_m[0] == pytest.approx(18.0)
+
+
+def test_the_fleet_starts_in_the_missions_launch_area_unless_a_scatter_is_given() -> None:
+    from sitl.config import parse_mission
+    from tests.missions import square_mission_document
+
+    document = square_mission_document()
+    launch = [[-700.0, -700.0], [-500.0, -700.0], [-500.0, -500.0], [-700.0, -500.0]]
+    document["launch"] = {"enu_m": launch}
+    assert parse_mission(document).simulation.scatter_enu_m == tuple(tuple(p) for p in launch)
+    document["simulation"]["scatter"] = {"enu_m": [[0, 0], [100, 0], [100, 100]]}
+    assert parse_mission(document).simulation.scatter_enu_m == ((0.0, 0.0), (100.0, 0.0), (100.0, 100.0))
+    del document["launch"], document["simulation"]["scatter"]
+    assert parse_mission(document).simulation.scatter_enu_m == parse_mission(document).area_enu_m

@@ -104,6 +104,8 @@ class MissionSpec:
     ata: AtaParams
     altitude: AltitudePlan | None = None
     """Layers and the band (``core.altitude``); None: every aircraft keeps its own altitude."""
+    launch_m: tuple[tuple[float, float], ...] | None = None
+    """Where the fleet is when the trigger's t0 comes (inside the area); None: anywhere in it."""
 
     @property
     def turn_radius_m(self) -> float:

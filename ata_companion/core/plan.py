@@ -122,7 +122,8 @@ def transit_window_s(spec: MissionSpec, length_m: float | None = None, from_leng
     the nearest point of Q_k (``guidance.entry_path`` takes the best entry way point), so
     Lemma 1's diagonal can be replaced by the distance from the farthest place an aircraft
     can start to Q_k: 4 pi r_w + d_far, with the same tracking slack. At t0 an aircraft can
-    be anywhere in the area; after a curve (``from_length_m``) every aircraft is on that
+    be anywhere in the area, or in the mission's launch area if it names one (and on the
+    subtask trajectories, after a re-trigger); after a curve (``from_length_m``) every aircraft is on that
     curve, its grown curve Q' or its inner curve Q''. Never longer than Lemma 1 on the
     diagonal, which is what ``length_m`` None gives. Measured on the built-in mission's
     2700 m curve, 32 aircraft: the last arrival 47-61 s after t0 over 20 seeds, against a
@@ -137,9 +138,24 @@ def transit_window_s(spec: MissionSpec, length_m: float | None = None, from_leng
 
 
 @lru_cache(maxsize=8)
-def _area_samples_m(spec: MissionSpec) -> tuple[np.ndarray, float]:
-    """Points covering the area (a grid inside it, its boundary and corners) and the cover distance."""
-    area = Polygon(spec.area_m)
+def _start_samples_m(spec: MissionSpec) -> tuple[np.ndarray, float]:
+    """Points covering where an aircraft can be at t0, and the distance within which they cover it.
+
+    The area, or the mission's launch area if it has one (a grid inside it, its boundary
+    and corners). With a launch area, the subtask trajectories too: a fleet re-triggered on
+    station starts from them.
+    """
+    points, step_m = _polygon_samples_m(spec.launch_m if spec.launch_m is not None else spec.area_m)
+    if spec.launch_m is None:
+        return points, step_m
+    trajectories = [ClosedCurve.from_polygon(s.trajectory_m, 1) for s in spec.subtasks]
+    cover_m = max([step_m] + [0.5 * c.spacing_m for c in trajectories])
+    return np.vstack([points, *(c.vertices_m for c in trajectories)]), cover_m
+
+
+def _polygon_samples_m(vertices_m: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, float]:
+    """Points covering a polygon (a grid inside it, its boundary and corners) and the cover distance."""
+    area = Polygon(vertices_m)
     x0, y0, x1, y1 = area.bounds
     step_m = max(x1 - x0, y1 - y0) / AREA_GRID_CELLS
     xs, ys = np.meshgrid(np.arange(x0, x1 + step_m, step_m), np.arange(y0, y1 + step_m, step_m))
@@ -147,7 +163,7 @@ def _area_samples_m(spec: MissionSpec) -> tuple[np.ndarray, float]:
     grid = grid[shapely.contains_xy(area, grid[:, 0], grid[:, 1])]
     boundary = area.exterior
     edge = [boundary.interpolate(d).coords[0] for d in np.arange(0.0, boundary.length, step_m)]
-    points = np.vstack([grid, np.array(edge), np.array(spec.area_m, dtype=float)])
+    points = np.vstack([grid, np.array(edge), np.array(vertices_m, dtype=float)])
     return points, step_m
 
 
@@ -155,14 +171,14 @@ def _area_samples_m(spec: MissionSpec) -> tuple[np.ndarray, float]:
 def farthest_start_m(spec: MissionSpec, length_m: float, from_length_m: float | None = None) -> float:
     """The farthest an aircraft can be from Q_k when Step 2 starts (an upper bound).
 
-    ``from_length_m`` None: anywhere in the area (t0); else on the previous curve, its grown
-    curve or its inner curve, to within ``CURVE_TRACKING_M``.
+    ``from_length_m`` None: anywhere in the area, or the launch area (t0); else on the previous
+    curve, its grown curve or its inner curve, to within ``CURVE_TRACKING_M``.
     """
     curve = curve_for(spec, length_m)
     assert curve is not None
     ring = LinearRing(curve.vertices_m).simplify(RING_SIMPLIFY_M)
     if from_length_m is None:
-        points, cover_m = _area_samples_m(spec)
+        points, cover_m = _start_samples_m(spec)
     else:
         previous = [c for c in (curve_for(spec, from_length_m), grown_for(spec, from_length_m), inner_for(spec, from_length_m))
                     if c is not None]
