@@ -112,7 +112,7 @@ def test_the_head_of_a_train_has_nobody_ahead_and_reports_no_more_than_there_are
 
 @pytest.mark.slow
 def test_lost_on_station_in_a_shared_subtask_is_reported_by_its_train(tiny: Mission) -> None:
-    run = lockstep.simulate(tiny, 4, 3, faults=parse_faults("lost@station"))
+    run = lockstep.simulate(tiny, 4, 1, faults=parse_faults("lost@station"))  # the seed loses a member of "north"
     summary = run.summary
     (lost,) = summary["lost"]
     lost_subtask = next(e["subtask_id"] for e in run.events if e["event"] == "assigned" and e["vehicle"] == lost["vehicle"])
@@ -124,7 +124,7 @@ def test_lost_on_station_in_a_shared_subtask_is_reported_by_its_train(tiny: Miss
 
 @pytest.mark.slow
 def test_lost_on_station_alone_is_degraded_and_listed_as_unseen(tiny: Mission) -> None:
-    run = lockstep.simulate(tiny, 4, 1, faults=parse_faults("lost@station"))
+    run = lockstep.simulate(tiny, 4, 3, faults=parse_faults("lost@station"))  # the seed loses the one of "south_east"
     summary = run.summary
     assert summary["outcome"] == "degraded" and not summary["silent_wrong"]
     assert summary["unseen_losses"] == summary["lost"] and not [e for e in run.events if e["event"] == "member_lost"]
