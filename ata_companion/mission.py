@@ -152,6 +152,7 @@ ATA_NUMBERS: dict[str, tuple[float, float]] = {
     "measure_fraction": (0.0, 0.9),
     "polish_gain_1_s": (0.0, 3.0),
     "polish_gain_end": (0.0, 1.0),
+    "polish_gain_end_optimistic": (0.0, 1.0),
     "polish_gain_end_span": (0.0, 1.0),
     "gap_filter_s": (0.0, 60.0),
     "control_period_s": (0.01, 1.0),

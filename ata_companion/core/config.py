@@ -87,6 +87,7 @@ class AtaParams:
     measure_fraction: float = 0.5  # ... or this share of the polish, if longer (long curves)
     polish_gain_1_s: float = 2.0
     polish_gain_end: float = 0.15
+    polish_gain_end_optimistic: float = 0.05  # ... on a curve's optimistic first flight
     polish_gain_end_span: float = 0.05  # ... with the second neighbours in range
     gap_filter_s: float = 1.0
     control_period_s: float = 0.1

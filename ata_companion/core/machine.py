@@ -752,21 +752,17 @@ class AtaMachine:
         return PHASE_SPEED_M_S * math.sin(2.0 * math.pi * math.fmod(predicted, slot_m) / slot_m)
 
     def _polish_gain_1_s(self, now_s: float) -> float:
-        """The polish gain, lowered linearly to ``polish_gain_end`` of itself over the window.
+        """The polish gain, lowered linearly to ``plan.polish_gain_end`` of itself over the window.
 
         A high gain removes the chatter and the long-wave error fast; a low one lets less
-        radar noise through into the spacing that the n estimate then measures. With both
-        second neighbours in range the law is about five times stiffer on long waves, so it
-        ends lower, at ``polish_gain_end_span`` (measured with noise: n = 128 on 8.2 km needed
-        0.05 to decide; n = 96, whose second neighbours are out of range, needed 0.15).
+        radar noise through into the spacing that the n estimate then measures.
         """
         current = self.plan
         progress = (now_s - current.t_polish_s) / max(1e-9, current.t_check_s - current.t_polish_s)
         progress = min(1.0, max(0.0, progress))
-        ata = self.mission.ata
         spans = math.isfinite(self._filters[2].gap_m) and math.isfinite(self._filters[3].gap_m)
-        end = ata.polish_gain_end_span if spans else ata.polish_gain_end
-        return ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
+        end = plan.polish_gain_end(self.mission, spans, current.full)
+        return self.mission.ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
 
     def _slot_s(self, now_s: float) -> float:
         return self._train.slot_s(self._station_curve, self.rank, now_s)

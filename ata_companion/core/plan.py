@@ -226,6 +226,25 @@ SPAN_NOISE_FACTOR = 0.5
 """The span of four gaps carries the same two range errors as the pair's two: half the noise in n."""
 
 
+def polish_gain_end(spec: MissionSpec, spans: bool, full: bool = True) -> float:
+    """Where the polish gain ends, as a share of its start (``polish_gain_1_s``).
+
+    With both second neighbours in range the law is about five times stiffer on long waves,
+    so it ends lower, at ``polish_gain_end_span`` (measured with noise: n = 128 on 8.2 km
+    needed 0.05 to decide). With the neighbours alone it ends at ``polish_gain_end`` after
+    Lemma 2's whole window (n = 96 on 8.2 km, whose second neighbours are out of range,
+    needed 0.15), and lower, at ``polish_gain_end_optimistic``, on a curve's optimistic first
+    flight: there the fleets are those the curve was planned for, whose longest wave the
+    lower gain still damps while it passes a third of the radar noise into the spacing. On
+    the built-in mission (n = 32, ``sensors``) one aircraft of the 32 ended more than 0.3 from
+    n on 3 of 20 seeds with 0.15, the fleet then flying the curve again; none did with 0.05.
+    """
+    ata = spec.ata
+    if spans:
+        return min(ata.polish_gain_end_span, ata.polish_gain_end_optimistic) if not full else ata.polish_gain_end_span
+    return ata.polish_gain_end if full else ata.polish_gain_end_optimistic
+
+
 def polish_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
     """T_polish: a share of the spacing window, and long enough for the slowest spacing mode.
 
@@ -245,19 +264,19 @@ def polish_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> fl
     """
     ata = spec.ata
     spacing_s = spacing_window_s(spec, length_m, full)
-    longest_wave_s = min(slowest_wave_s(spec, length_m), ata.max_polish_fraction * spacing_window_s(spec, length_m))
+    longest_wave_s = min(slowest_wave_s(spec, length_m, full), ata.max_polish_fraction * spacing_window_s(spec, length_m))
     floor_s = ata.min_polish_s
     if floor_s is None:
         floor_s = noise_measure_s(spec, length_m) + POLISH_SETTLE_FILTERS * ata.gap_filter_s
     return max(floor_s, ata.polish_fraction * spacing_s, longest_wave_s)
 
 
-def slowest_wave_s(spec: MissionSpec, length_m: float) -> float:
+def slowest_wave_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
     """``polish_decay`` e-folds of the slowest spacing mode of any fleet the curve may carry.
 
     The mode of n aircraft decays at K (2 pi / n)^2 with the neighbours alone, and
     ``SPAN_STIFFNESS`` times faster where the second neighbours are in radar range too (gaps
-    below half the spacing limit), at the gain schedule's mean. The densest fleet is L_k /
+    below half the spacing limit), at the mean of the gain schedule flown (``polish_gain_end``). The densest fleet is L_k /
     d_min; the slowest mode is that fleet's, or the densest one whose second neighbours are
     out of range, whichever is slower: ~ L_k^2 either way.
     """
@@ -266,7 +285,8 @@ def slowest_wave_s(spec: MissionSpec, length_m: float) -> float:
     reach_m = ata.spacing_limit_fraction * spec.sensors.radar_range_m
     n_pairs = min(n_max, 2.0 * length_m / reach_m)  # the densest fleet without second neighbours
     slowest_s = 0.0
-    for n, stiffness, end in ((n_pairs, 1.0, ata.polish_gain_end), (n_max, SPAN_STIFFNESS, ata.polish_gain_end_span)):
+    ends = (polish_gain_end(spec, False, full), polish_gain_end(spec, True, full))
+    for n, stiffness, end in ((n_pairs, 1.0, ends[0]), (n_max, SPAN_STIFFNESS, ends[1])):
         if n > n_pairs or stiffness == 1.0:
             mean_gain_1_s = ata.polish_gain_1_s * (1.0 + end) / 2.0
             if mean_gain_1_s > 0.0:
