@@ -38,7 +38,8 @@ Rules that make the fleet agree without talking:
 - After a failed check every aircraft moves to the same next curve: a shorter one
   (``next_length_m``) if anyone saw a neighbour out of radar range, which the recheck makes
   common knowledge, else the same one again, since shrinking a curve that was only noisy
-  crowds the fleet; the hint's first curve, only noisy twice, gives way to the largest
+  crowds the fleet; the hint's first curve, only noisy on two flights with Lemma 2's whole
+  window, gives way to the largest
   (``after_noise_m``: the fleet is denser than that curve was planned for). When the next
   curve is inadmissible or the iteration cap is reached, every aircraft fails the same way.
 - A curve's first flight is optimistic: its spacing window fits a fleet that arrived

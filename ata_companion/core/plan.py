@@ -450,7 +450,8 @@ def next_length_m(spec: MissionSpec, length_m: float) -> float:
 
 
 HINT_CURVE_NOISE_FLIGHTS = 2
-"""Flights of the hint's first curve that may end "only noise" before the fleet moves to L_max."""
+"""Flights of the hint's first curve, with Lemma 2's whole window, that may end "only noise"
+before the fleet moves to L_max."""
 
 
 def after_noise_m(spec: MissionSpec, length_m: float, noise_rechecks: int) -> float:
@@ -464,7 +465,9 @@ def after_noise_m(spec: MissionSpec, length_m: float, noise_rechecks: int) -> fl
     2700 m, 27 m gaps: 19, 65, 70 and 17 of the 100 decided on four flights), the largest
     curve does (all 100 on its first flight). So after ``HINT_CURVE_NOISE_FLIGHTS`` such
     flights of L_0 the fleet moves to the largest curve, and shrinks from there if that is
-    too long. ``noise_rechecks`` counts the consecutive "only noise" rechecks of this length.
+    too long. ``noise_rechecks`` counts the consecutive "only noise" rechecks of this length
+    after flights with Lemma 2's whole window (an optimistic first flight may only have been
+    too short).
     """
     largest_m = largest_curve(spec).length_m
     if noise_rechecks >= HINT_CURVE_NOISE_FLIGHTS and length_m == first_length_m(spec) < largest_m:
