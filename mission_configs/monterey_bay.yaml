@@ -39,6 +39,12 @@ area:
   latlon_deg: [[36.780988, -121.969563], [36.780988, -121.942677], [36.783241, -121.940436],
                [36.79901, -121.940433], [36.79901, -121.969567]]
 
+# Optional: where the fleet is when the trigger's start time comes, inline (enu_m or
+# latlon_deg), inside the area. Step 2's first window is then sized from its farthest point
+# (and the subtask trajectories', for a re-trigger on station) instead of the area's; the
+# simulators start the fleet there unless simulation.scatter says otherwise.
+#   launch: {enu_m: [[-1200, -900], [1000, -900], [1200, -700], [1200, 900], [-1200, 900]]}
+
 vehicle:
   frame: plane
   min_speed_m_s: 14.0

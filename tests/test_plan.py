@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from ata_companion.core import plan
@@ -25,17 +26,68 @@ def test_plan_is_a_pure_function_of_the_mission() -> None:
     assert (a.curve.vertices_m == b.curve.vertices_m).all()
 
 
+def _farthest_in_area_m(spec, curve) -> float:
+    """The farthest point of the area from ``curve``, on a fine grid (independent of the plan's)."""
+    from shapely.geometry import LinearRing, Point, Polygon
+
+    area, ring = Polygon(spec.area_m), LinearRing(curve.vertices_m)
+    x0, y0, x1, y1 = area.bounds
+    points = [Point(x, y) for x in np.linspace(x0, x1, 241) for y in np.linspace(y0, y1, 241)]
+    return max(ring.distance(p) for p in points if area.covers(p))
+
+
 def test_windows_follow_lemmas_1_and_2() -> None:
     spec = load_mission(MONTEREY).spec
     p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
     v_f = spec.vehicle.cruise_speed_m_s
-    lemma_1 = (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.area_diagonal_m) / v_f
-    assert p.t_spacing_s >= lemma_1
+    # Lemma 1 with the farthest start in the area for the diagonal: never the diagonal's window or more.
+    four_pi_r = 4 * math.pi * plan.transit_turn_radius_m(spec)
+    assert p.t_spacing_s >= (four_pi_r + _farthest_in_area_m(spec, p.curve)) / v_f
+    assert p.t_spacing_s <= plan.lemma_1_window_s(spec) == pytest.approx(1.15 * (four_pi_r + spec.area_diagonal_m) / v_f)
     lemma_2 = p.curve.length_m / ((spec.vehicle.speed_up_factor - 1) * v_f)
     assert p.t_polish_s - p.t_spacing_s == pytest.approx(lemma_2)
     assert p.t_measure_s < p.t_check_s < p.t_count_s < p.t_end_s < p.t_recount_s < p.t_retry_s
-    # Counting starts only when every decided aircraft can have reached Q'_k.
-    assert p.t_count_s - p.t_check_s >= (4 * math.pi * plan.transit_turn_radius_m(spec) + spec.grow_distance_m) / v_f
+
+
+def test_counting_starts_when_every_decided_aircraft_can_have_turned_round() -> None:
+    """The turn-round window covers the machine's own path from every point of Q_k, not 24 samples."""
+    from ata_companion.core import guidance
+
+    spec = load_mission(MONTEREY).spec
+    p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    radius_m = plan.transit_turn_radius_m(spec)
+    longest_m = max(
+        guidance.entry_path(p.grown, p.curve.point_at(s), radius_m, spec.area_m).length_m
+        for s in np.arange(0.0, p.curve.length_m, 25.0)
+    )
+    assert p.t_count_s - p.t_check_s >= 1.1 * longest_m / spec.vehicle.cruise_speed_m_s
+    assert p.t_count_s - p.t_check_s <= plan.reach_grown_s(spec)  # never above the general bound
+
+
+def test_the_count_lasts_until_every_counter_met_every_holder() -> None:
+    """Counters on Q'_k and holders on Q_k fly opposite ways at v_f: one relative lap of Q_k.
+
+    Flown out on the ideal curves (a counter's arc on Q'_k mapped to Q_k by the nearest
+    point), from the worst start: a holder just passed.
+    """
+    spec = load_mission(MONTEREY).spec
+    p = plan.plan_iteration(spec, 0, plan.first_length_m(spec), 0.0)
+    curve, grown = p.curve, p.grown
+    v_f, window_s = spec.vehicle.cruise_speed_m_s, p.t_end_s - p.t_count_s
+    worst_s = 0.0
+    for start in np.linspace(0.0, grown.length_m, 40, endpoint=False):
+        counter0 = grown.point_at(start)
+        s_counter0, _ = curve.locate(counter0.x_m, counter0.y_m)
+        holder_s, t_s, passed_m, last = s_counter0, 0.0, 0.0, s_counter0
+        while passed_m < curve.length_m - spec.sensors.radar_range_m:  # in radar range again
+            t_s += 0.5
+            c = grown.point_at(start + v_f * t_s)
+            s_c, _ = curve.locate(c.x_m, c.y_m)
+            passed_m += v_f * 0.5 + (-curve.signed_distance_m(last, s_c))
+            last = s_c
+        worst_s = max(worst_s, t_s)
+    assert worst_s <= window_s
+    assert window_s < 0.65 * (grown.length_m + spec.sensors.radar_range_m) / v_f  # not the paper's lap
 
 
 def test_a_curve_with_no_inner_curve_is_not_rechecked() -> None:
@@ -116,7 +168,7 @@ def test_geometric_schedule_needs_a_few_curves_where_the_paper_needs_dozens() ->
 
 def test_polish_grows_with_the_square_of_the_curve_up_to_its_cap() -> None:
     """The densest fleet's longest spacing wave decays at K (2 pi d_min / L)^2: T_polish ~ L^2."""
-    spec = parse_mission(square_mission_document(side_m=2500.0)).spec
+    spec = parse_mission(square_mission_document(side_m=2500.0, radar_range_m=100.0)).spec  # 2 d_min > d_s
     ata = spec.ata
     mean_gain = ata.polish_gain_1_s * (1.0 + ata.polish_gain_end) / 2.0
 
@@ -126,12 +178,53 @@ def test_polish_grows_with_the_square_of_the_curve_up_to_its_cap() -> None:
     lengths = [2000.0, 4000.0, 8000.0]
     windows = [plan.polish_window_s(spec, length) for length in lengths]
     for length, window in zip(lengths, windows, strict=True):
-        expected = max(ata.min_polish_s, ata.measure_s + 30.0, ata.polish_fraction * plan.spacing_window_s(spec, length),
-                       min(wave_s(length), ata.max_polish_fraction * plan.spacing_window_s(spec, length)))
-        assert window == pytest.approx(expected)
-        assert plan.measure_window_s(spec, length) == pytest.approx(max(ata.measure_s, ata.measure_fraction * window))
+        assert plan.slowest_wave_s(spec, length) == pytest.approx(wave_s(length))  # 2 d_min > d_s: no second neighbours
+        assert window >= min(wave_s(length), ata.max_polish_fraction * plan.spacing_window_s(spec, length))
+        assert window >= ata.polish_fraction * plan.spacing_window_s(spec, length)
+        assert plan.measure_window_s(spec, length) >= ata.measure_fraction * window
+        assert window - plan.measure_window_s(spec, length) >= 30.0 * ata.gap_filter_s  # settled before measuring
     assert windows[1] > 1.5 * windows[0]  # the L^2 term, not the share of Lemma 2's window, rules here
     assert windows[2] == pytest.approx(ata.max_polish_fraction * plan.spacing_window_s(spec, 8000.0))
+
+
+def test_the_slowest_wave_is_the_densest_fleet_without_second_neighbours() -> None:
+    """Where the densest fleet sees its second neighbours, its law is five times stiffer on long
+    waves, and the slowest mode is that of the densest fleet that does not see them."""
+    spec = parse_mission(square_mission_document(side_m=2500.0, radar_range_m=150.0)).spec
+    dense = dataclasses.replace(spec, ata=dataclasses.replace(spec.ata, min_spacing_m=40.0))
+    ata = dense.ata
+    length_m = 3000.0
+    reach_m = ata.spacing_limit_fraction * 150.0
+    n_pairs = 2.0 * length_m / reach_m
+    nearest = ata.polish_decay * (n_pairs / (2 * math.pi)) ** 2 / (ata.polish_gain_1_s * (1 + ata.polish_gain_end) / 2)
+    assert plan.slowest_wave_s(dense, length_m) == pytest.approx(nearest)
+    assert plan.slowest_wave_s(dense, length_m) < ata.polish_decay * (length_m / 40.0 / (2 * math.pi)) ** 2 / (
+        ata.polish_gain_1_s * (1 + ata.polish_gain_end) / 2)  # what the densest fleet would need without them
+
+
+def test_the_measuring_window_follows_the_radar_noise_in_n() -> None:
+    """n sigma / d per scan sets the window: the built-in mission keeps its 90 s, copters need far less."""
+    monterey = load_mission(MONTEREY).spec
+    window_s = plan.measure_window_s(monterey, plan.first_length_m(monterey))
+    assert window_s == pytest.approx(plan.MAX_NOISE_MEASURE_S)
+    quiet = dataclasses.replace(monterey, sensors=dataclasses.replace(monterey.sensors, radar_sigma_m=1.0))
+    assert plan.noise_measure_s(quiet, plan.first_length_m(quiet)) < window_s / 4.0
+    assert plan.noise_measure_s(monterey, 1000.0) < window_s / 4.0  # a short curve carries a small fleet
+    fixed = dataclasses.replace(monterey, ata=dataclasses.replace(monterey.ata, measure_s=90.0, min_polish_s=150.0))
+    assert plan.measure_window_s(fixed, 1000.0) == pytest.approx(90.0)  # a mission's own figures still rule
+    assert plan.polish_window_s(fixed, 1000.0) == pytest.approx(150.0)
+
+
+def test_a_curves_first_flight_is_optimistic() -> None:
+    spec = load_mission(MONTEREY).spec
+    length_m = plan.first_length_m(spec)
+    first = plan.plan_iteration(spec, 0, length_m, 0.0, full=False)
+    again = plan.plan_iteration(spec, 1, length_m, first.t_retry_s, from_length_m=length_m, full=True)
+    lemma_2 = plan.spacing_window_s(spec, first.curve.length_m)
+    assert first.t_polish_s - first.t_spacing_s == pytest.approx(plan.OPTIMISTIC_SPACING_FRACTION * lemma_2)
+    assert again.t_polish_s - again.t_spacing_s == pytest.approx(lemma_2)
+    # From the curves the fleet just flew, the transit is a turn-round, not a crossing of the area.
+    assert again.t_spacing_s - again.t_start_s < 0.6 * (first.t_spacing_s - first.t_start_s)
 
 
 def test_fleet_size_hint_starts_short() -> None:
@@ -151,3 +244,31 @@ def test_paper_bound_is_the_formula_of_eq_6() -> None:
     t_0 = l_0 / ((spec.vehicle.speed_up_factor - 1) * v_f)
     expected = math.ceil(l_0 / d_s) * (t_t + t_0 + (l_0 + 4 * math.pi * v_f / w + d_s) / v_f)
     assert plan.paper_bound_s(spec) == pytest.approx(expected)
+
+
+def test_a_launch_area_sizes_the_first_transit_and_the_trajectories_count_too() -> None:
+    """Where the fleet takes off bounds Step 2's first window; a re-trigger on station starts
+    from the subtask trajectories, so they are part of it."""
+    import copy
+
+    import yaml
+
+    document = yaml.safe_load(MONTEREY.read_text())
+    spec = load_mission(MONTEREY).spec
+    length_m = plan.first_length_m(spec)
+    corner = copy.deepcopy(document)
+    corner["launch"] = {"enu_m": [[-1250, -950], [-1050, -950], [-1050, -750], [-1250, -750]]}
+    near = copy.deepcopy(document)
+    near["launch"] = {"enu_m": [[-100, -900], [100, -900], [100, -700], [-100, -700]]}
+    whole = plan.transit_window_s(spec, length_m)
+    from_corner = plan.transit_window_s(parse_mission(corner, str(MONTEREY)).spec, length_m)
+    near_spec = parse_mission(near, str(MONTEREY)).spec
+    from_near = plan.transit_window_s(near_spec, length_m)
+    assert from_near < from_corner <= whole
+    curve = plan.curve_for(near_spec, length_m)
+    from shapely.geometry import LinearRing, Point
+
+    farthest_on_station_m = max(LinearRing(curve.vertices_m).distance(Point(p)) for s in spec.subtasks for p in s.trajectory_m)
+    v_f = spec.vehicle.cruise_speed_m_s
+    assert from_near >= (4 * math.pi * plan.transit_turn_radius_m(spec) + farthest_on_station_m) / v_f
+    assert plan.plan_iteration(near_spec, 0, length_m, 0.0).t_spacing_s == pytest.approx(from_near)

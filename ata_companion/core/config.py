@@ -82,11 +82,12 @@ class AtaParams:
     polish_fraction: float = 0.5
     polish_decay: float = 5.0  # e-folds the slowest spacing mode gets over the polish
     max_polish_fraction: float = 1.5  # ... within this share of Lemma 2's window
-    min_polish_s: float = 150.0
-    measure_s: float = 90.0  # the shortest window n is estimated over
+    min_polish_s: float | None = None  # None: the measuring window and the filters' settling (plan.polish_window_s)
+    measure_s: float | None = None  # None: from the radar noise in n (plan.measure_window_s)
     measure_fraction: float = 0.5  # ... or this share of the polish, if longer (long curves)
     polish_gain_1_s: float = 2.0
     polish_gain_end: float = 0.15
+    polish_gain_end_optimistic: float = 0.05  # ... on a curve's optimistic first flight
     polish_gain_end_span: float = 0.05  # ... with the second neighbours in range
     gap_filter_s: float = 1.0
     control_period_s: float = 0.1
@@ -104,6 +105,8 @@ class MissionSpec:
     ata: AtaParams
     altitude: AltitudePlan | None = None
     """Layers and the band (``core.altitude``); None: every aircraft keeps its own altitude."""
+    launch_m: tuple[tuple[float, float], ...] | None = None
+    """Where the fleet is when the trigger's t0 comes (inside the area); None: anywhere in it."""
 
     @property
     def turn_radius_m(self) -> float:

@@ -7,7 +7,9 @@ only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the w
 
     waiting     before t0: no setpoints (the autopilot keeps flying its own mode)
     transit     Step 2: a Dubins path to the common curve Q_k, then track it at v_f
-    spacing     Step 3: the paper's bang-bang law on the radar gaps d_f, d_h
+    spacing     Step 3: the paper's bang-bang law on the radar gaps d_f, d_h, for a third of
+                Lemma 2's window on a curve's first flight (optimistic), for all of it when the
+                same curve is flown again
     polish      Step 3, fixed: a proportional law on filtered gaps kills the period-2 chatter;
                 its last T_measure estimate n = L_k / d_n; at its end the aircraft decides
                 or abstains (``Decision``)
@@ -18,7 +20,8 @@ only its own navigation solution and its radar. Phases (``TRANSITIONS`` is the w
                 whose neighbour was out of range hold Q_k (``recheck_hold``), those only unsure
                 of n fly the inner curve Q''_k the other way (``recheck_inner``), the decided
                 ones stay on Q'_k (``recheck_grown``); everyone off Q_k counts traffic on it
-    to_subtask  the check passed: fly to the subtask trajectory and take the rank's slot
+    to_subtask  the check passed: fly to the subtask trajectory and take the slot of the
+                subtask's train (``core.station``: lined up where its members join)
     on_station  in the slot (the null subtask holds on Q'_k)
     failed      the common "cannot allocate" outcome: keep flying the last curve
 
@@ -35,9 +38,16 @@ Rules that make the fleet agree without talking:
 - After a failed check every aircraft moves to the same next curve: a shorter one
   (``next_length_m``) if anyone saw a neighbour out of radar range, which the recheck makes
   common knowledge, else the same one again, since shrinking a curve that was only noisy
-  crowds the fleet; the hint's first curve, only noisy twice, gives way to the largest
+  crowds the fleet; the hint's first curve, only noisy on two flights with Lemma 2's whole
+  window, gives way to the largest
   (``after_noise_m``: the fleet is denser than that curve was planned for). When the next
   curve is inadmissible or the iteration cap is reached, every aircraft fails the same way.
+- A curve's first flight is optimistic: its spacing window fits a fleet that arrived
+  scattered, not one bunch. After it, a neighbour out of range may only mean the fleet has not
+  spread yet, so only an aircraft that saw no neighbour at all (or gaps near the radar range)
+  holds Q_k in the recheck and makes the fleet shrink; anything else flies the same curve
+  again with Lemma 2's whole window, where the paper's guarantee holds again. A curve flown
+  again is always flown with the whole window.
 """
 
 from __future__ import annotations
@@ -48,7 +58,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 
-from ata_companion.core import guidance, plan
+from ata_companion.core import guidance, plan, station
 from ata_companion.core.allocation import Allocation, allocate
 from ata_companion.core.config import MissionSpec
 from ata_companion.core.curve import ClosedCurve
@@ -157,6 +167,20 @@ others can report it (``core.watch``); the train still sweeps the whole trajecto
 STATION_SETTLE_S = 20.0
 """After the last member can have reached its slot, before the station watch starts."""
 
+COUNT_TRACK_S = 1.0
+"""Step 4 counts a track only once it has been followed this long (ten radar scans)."""
+
+COUNT_ADVANCE_FRACTION = 0.5
+"""... and only if it advanced along Q_k at this share of v_f on average over that time."""
+
+COUNT_COAST_S = 0.5
+"""A track survives this long without a radar return: a radar misses one scan in ten."""
+
+COUNT_SEEN_FRACTION = 0.6
+"""... and must have been seen on this share of the scans since it began: an aircraft is seen on
+nine in ten, while false tracks (0.2 a scan in the ``sensors`` profile) that a coasting gate
+strings together are seen on three in ten."""
+
 PHASE_SPEED_M_S = 0.5
 """Peak speed of the phase steering: gentle next to the spacing law."""
 
@@ -200,7 +224,7 @@ class AtaMachine:
         self._own: OwnState | None = None
         self._route: _Route | None = None
         self._length_m = plan.first_length_m(mission)
-        self._noise_rechecks = 0  # consecutive rechecks of this length that found only noise
+        self._noise_rechecks = 0  # consecutive "only noise" rechecks of this length after a whole window
         self._outputs: list[Output] = []
         self._gap_front_m = math.inf
         self._gap_behind_m = math.inf
@@ -215,10 +239,12 @@ class AtaMachine:
         self._air_speed_m_s: float | None = None  # the last airspeed commanded
         self._position = _AlongTrackSmoother()
         self._check_counter = 0
-        self._tracks: list[tuple[float, float, float, int]] = []  # (x_m, y_m, s_m, hits) on Q_k
-        self._last_scan_t_s: float | None = None
+        # Step 4's tracks on Q_k: (x_m, y_m, s_m, t_s last seen, s_m, t_s and scan first seen, hits, counted)
+        self._tracks: list[tuple[float, float, float, float, float, float, int, int, bool]] = []
+        self._scans_counted = 0
         self._decision: Decision | None = None  # this curve's, once taken
         self._station_curve: ClosedCurve | None = None
+        self._train: station.Train | None = None
         self._station_t_s = 0.0
         self._station_gap_m = 0.0
         self._station_watch: FormationWatch | None = None
@@ -399,35 +425,55 @@ class AtaMachine:
             # A missed contact makes a gap jump to the next neighbour's: such scans are gaps in
             # the record, not samples (they would bias n low by the miss rate).
             gate_m = self._filters[0].reset_jump_m
+            alone = not (math.isfinite(front) or math.isfinite(behind))
             if abs(front - predicted[0]) > gate_m or abs(behind - predicted[1]) > gate_m:
                 front = behind = math.inf
             if not (abs(span_front - predicted[2]) <= gate_m and abs(span_behind - predicted[3]) <= gate_m):
                 span_front = span_behind = math.inf  # a second neighbour unseen or missed
-            self._counter_estimator.add(t_s, front, behind, span_front, span_behind)
+            self._counter_estimator.add(t_s, front, behind, span_front, span_behind, alone)
 
     def _count_traffic(self, t_s: float, on_curve: list[tuple[float, float, float]]) -> None:
         """Step 4's counter: aircraft still moving along Q_k in its direction.
 
-        A contact counts once it has been seen on three consecutive scans inside the band
-        around Q_k, each time moving along Q_k's direction at a plausible speed; single false
-        tracks and decided aircraft crossing on Q'_k the other way never count.
+        Each contact inside the band around Q_k joins the nearest track it can be (within the
+        distance an aircraft can fly since that track was last seen, plus the radar noise); a
+        track outlives ``COUNT_COAST_S`` of radar misses. It counts once, when it has been
+        followed for ``COUNT_TRACK_S``, seen on ``COUNT_SEEN_FRACTION`` of the scans, and has advanced along Q_k at
+        ``COUNT_ADVANCE_FRACTION`` of v_f on average: an aircraft holding Q_k does (at v_f),
+        while false tracks, a decided aircraft on Q'_k flying the other way, or one still
+        crossing the band on its way to Q'_k never do, however the radar noise makes single
+        scans jump (a scan-to-scan test alone let a 3 m range noise turn a contact flying the
+        other way into "traffic" on a few scans in a hundred).
         """
         curve = self.plan.curve
-        dt_s = 0.0 if self._last_scan_t_s is None else t_s - self._last_scan_t_s
-        self._last_scan_t_s = t_s
-        tracks: list[tuple[float, float, float, int]] = []
-        gate_m = self.mission.vehicle.max_speed_m_s * max(dt_s, 0.1) * 2.0 + 4.0 * self.mission.sensors.radar_sigma_m
-        min_advance_m = 0.5 * self.mission.vehicle.cruise_speed_m_s * dt_s
-        previous = self._tracks if dt_s > 0.0 else []
+        sigma_m = self.mission.sensors.radar_sigma_m
+        max_speed_m_s = self.mission.vehicle.max_speed_m_s
+        self._scans_counted += 1
+        scan = self._scans_counted
+        live = [track for track in self._tracks if t_s - track[3] <= COUNT_COAST_S and t_s > track[3]]
+        taken: set[int] = set()
+        tracks: list[tuple[float, float, float, float, float, float, int, int, bool]] = []
         for x, y, s_m in on_curve:
-            hits = 1
-            for px, py, ps, phits in previous:
-                if math.hypot(x - px, y - py) <= gate_m and curve.signed_distance_m(ps, s_m) >= min_advance_m:
-                    hits = phits + 1
-                    break
-            tracks.append((x, y, s_m, hits))
-            if hits == 3:
-                self._check_counter += 1
+            best, best_m = -1, math.inf
+            for index, (px, py, _, pt, _, _, _, _, _) in enumerate(live):
+                gate_m = max_speed_m_s * max(t_s - pt, 0.1) * 2.0 + 4.0 * sigma_m
+                distance_m = math.hypot(x - px, y - py)
+                if distance_m <= gate_m and distance_m < best_m and index not in taken:
+                    best, best_m = index, distance_m
+            if best < 0:
+                tracks.append((x, y, s_m, t_s, s_m, t_s, scan, 1, False))
+                continue
+            taken.add(best)
+            _, _, _, _, s0_m, t0_s, first_scan, hits, counted = live[best]
+            hits += 1
+            age_s = t_s - t0_s
+            if not counted and age_s >= COUNT_TRACK_S and hits >= COUNT_SEEN_FRACTION * (scan - first_scan + 1):
+                advance_m = curve.signed_distance_m(s0_m, s_m)
+                if advance_m >= COUNT_ADVANCE_FRACTION * self.mission.vehicle.cruise_speed_m_s * age_s:
+                    self._check_counter += 1
+                    counted = True
+            tracks.append((x, y, s_m, t_s, s0_m, t0_s, first_scan, hits, counted))
+        tracks.extend(track for index, track in enumerate(live) if index not in taken)  # coasting through a miss
         self._tracks = tracks
 
     # -- the clock ------------------------------------------------------------------------
@@ -475,7 +521,8 @@ class AtaMachine:
             self._transition(SPACING, now_s, "transit window over: equalise spacing")
             return True
         if self.phase == SPACING and now_s >= current.t_polish_s:
-            self._transition(POLISH, now_s, "Lemma 2 window over: proportional polish")
+            window = "Lemma 2 window" if current.full else "optimistic spacing window"
+            self._transition(POLISH, now_s, f"{window} over: proportional polish")
             self._counter_estimator = CountEstimator(current.curve.length_m, current.t_measure_s, current.t_check_s)
             self._stale_s = 0.0
             return True
@@ -509,7 +556,9 @@ class AtaMachine:
             return self._fail(t_start_s, f"no equal spacing after {self.iteration} curves (the iteration cap)")
         if length_m < plan.min_length_m(self.mission):
             return self._fail(t_start_s, f"the next curve ({length_m:.0f} m) would be inadmissible")
-        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s)
+        from_length_m = None if self.plan is None else self._length_m  # where the fleet flies from
+        full = from_length_m == length_m  # a curve's first flight is optimistic, a second one has Lemma 2's window
+        new_plan = plan.plan_iteration(self.mission, self.iteration, length_m, t_start_s, from_length_m, full)
         if new_plan is None:
             return self._fail(t_start_s, f"no admissible curve of {length_m:.0f} m fits the area")
         self.plan = new_plan
@@ -557,7 +606,8 @@ class AtaMachine:
                 f"airframe holds at every heading (airspeed {vehicle.min_speed_m_s:g}-{vehicle.max_speed_m_s:g} m/s)"
             )
         estimate = self._counter_estimator.estimate(
-            self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m
+            self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m,
+            alone_means_too_long=not current.full,
         )
         if not estimate.trusted:
             return abstain(estimate.reason, n_estimate_raw=estimate.raw, curve_too_long=estimate.curve_too_long)
@@ -611,12 +661,16 @@ class AtaMachine:
             reason = "nobody left on Q_k: the equal-distance condition holds"
         # Nothing to recheck without an inner curve, nor with no curve left to fly after this one.
         recheck = not established and current.inner is not None and self.iteration + 1 < self.mission.ata.max_iterations
-        next_m = None if established or recheck else plan.next_length_m(self.mission, self._length_m)
+        next_m = None
+        if not (established or recheck):
+            # Without a recheck a failed optimistic flight says nothing about the curve's length.
+            next_m = plan.next_length_m(self.mission, self._length_m) if current.full else self._length_m
         self._outputs.append(CheckResult(t_s, current.iteration, established, self._check_counter, reason, next_length_m=next_m))
         if established:
             self._assign(t_s)
         elif next_m is not None:
-            self._retry(t_s, next_m, "check failed: retry on a shorter curve")
+            retry = "retry on a shorter curve" if current.full else "the same curve with Lemma 2's whole window"
+            self._retry(t_s, next_m, f"check failed: {retry}")
         else:
             self._start_recheck(t_s)
 
@@ -625,7 +679,8 @@ class AtaMachine:
         if self._decided:
             self._transition(RECHECK_GROWN, t_s, "check failed: stay on Q'_k and count who holds Q_k")
         elif self._decision is not None and self._decision.curve_too_long:
-            self._transition(RECHECK_HOLD, t_s, "check failed, a neighbour was out of range: hold Q_k")
+            why = "a neighbour was out of range" if self.plan.full else "no neighbour was in range"
+            self._transition(RECHECK_HOLD, t_s, f"check failed, {why}: hold Q_k")
         else:
             self._route = self._route_to(self.plan.inner)
             self._transition(RECHECK_INNER, t_s, "check failed, unsure of n: fly Q''_k the other way")
@@ -640,7 +695,8 @@ class AtaMachine:
         """
         current = self.plan
         if self.phase == RECHECK_HOLD:
-            shrink, reason = True, "a neighbour was out of range here: the curve is too long"
+            alone = "no neighbour in range here" if not current.full else "a neighbour was out of range here"
+            shrink, reason = True, f"{alone}: the curve is too long"
         elif self._check_counter:
             shrink, reason = True, f"saw {self._check_counter} aircraft holding Q_k: the curve is too long"
         else:
@@ -648,9 +704,10 @@ class AtaMachine:
         if shrink:
             next_m, retry = plan.next_length_m(self.mission, self._length_m), "recheck: shorter curve"
         else:
-            self._noise_rechecks += 1
+            # Only a flight with Lemma 2's whole window counts: an optimistic one may have been too short.
+            self._noise_rechecks += current.full
             next_m = plan.after_noise_m(self.mission, self._length_m, self._noise_rechecks)
-            retry = "recheck: same curve again"
+            retry = "recheck: same curve again" if current.full else "recheck: same curve again, with Lemma 2's whole window"
             if next_m != self._length_m:
                 retry = f"recheck: the hint's first curve was only noisy {self._noise_rechecks} times: the largest curve"
         self._outputs.append(
@@ -669,7 +726,6 @@ class AtaMachine:
     def _reset_counter(self) -> None:
         self._check_counter = 0
         self._tracks = []
-        self._last_scan_t_s = None
 
     def _assign(self, t_s: float) -> None:
         self._outputs.append(Assigned(t_s, self.plan.iteration, self.subtask_id, self.rank, self.members))
@@ -682,12 +738,19 @@ class AtaMachine:
         length_m = self._station_curve.length_m
         self._station_gap_m = min(length_m / max(1, self.members), STATION_GAP_FRACTION * self.mission.sensors.radar_range_m)
         ring = self._station_gap_m * self.members >= length_m - 1e-6
+        current = self.plan
+        first_index = self._decision.index_on_curve - self.rank
+        self._train = station.plan_train(
+            self.mission, current.curve, current.grown, self._station_curve, first_index, self.members,
+            self.allocation.n, self._station_gap_m, current.t_check_s, t_s, plan.transit_turn_radius_m(self.mission),
+        )
+        position = self._train.positions[self.rank]
         if self.members > 1:
             self._station_watch = FormationWatch(
                 length_m, self._station_gap_m, self.mission.sensors.radar_range_m,
-                ahead=self.members - 1 if ring else self.rank, behind=0 if ring else self.members - 1 - self.rank,
+                ahead=self.members - 1 if ring else position, behind=0 if ring else self.members - 1 - position,
             )
-        self.station_watch_from_s = t_s + plan.transit_window_s(self.mission) + self._catch_up_s(length_m) + STATION_SETTLE_S
+        self.station_watch_from_s = t_s + plan.lemma_1_window_s(self.mission) + self._catch_up_s(length_m) + STATION_SETTLE_S
         self._route = self._route_to(self._station_curve)
         self._transition(TO_SUBTASK, t_s, f"fly to {self.subtask_id} as {self.rank + 1} of {self.members}")
 
@@ -779,26 +842,20 @@ class AtaMachine:
         return PHASE_SPEED_M_S * math.sin(2.0 * math.pi * math.fmod(predicted, slot_m) / slot_m)
 
     def _polish_gain_1_s(self, now_s: float) -> float:
-        """The polish gain, lowered linearly to ``polish_gain_end`` of itself over the window.
+        """The polish gain, lowered linearly to ``plan.polish_gain_end`` of itself over the window.
 
         A high gain removes the chatter and the long-wave error fast; a low one lets less
-        radar noise through into the spacing that the n estimate then measures. With both
-        second neighbours in range the law is about five times stiffer on long waves, so it
-        ends lower, at ``polish_gain_end_span`` (measured with noise: n = 128 on 8.2 km needed
-        0.05 to decide; n = 96, whose second neighbours are out of range, needed 0.15).
+        radar noise through into the spacing that the n estimate then measures.
         """
         current = self.plan
         progress = (now_s - current.t_polish_s) / max(1e-9, current.t_check_s - current.t_polish_s)
         progress = min(1.0, max(0.0, progress))
-        ata = self.mission.ata
         spans = math.isfinite(self._filters[2].gap_m) and math.isfinite(self._filters[3].gap_m)
-        end = ata.polish_gain_end_span if spans else ata.polish_gain_end
-        return ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
+        end = plan.polish_gain_end(self.mission, spans, current.full)
+        return self.mission.ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
 
     def _slot_s(self, now_s: float) -> float:
-        curve = self._station_curve
-        start = -self.rank * self._station_gap_m  # rank 0 leads the train
-        return curve.wrap_s(start + self._station_speed_m_s * (now_s - self._station_t_s))
+        return self._train.slot_s(self._station_curve, self.rank, now_s)
 
     def _slot_error_m(self, now_s: float) -> tuple[float, float]:
         own = self._own
@@ -883,6 +940,7 @@ def prepare_curves(mission: MissionSpec) -> None:
         inner = plan.inner_for(mission, length_m)
         if inner is not None:
             inner.prepare()
+        plan.plan_iteration(mission, 0, length_m, 0.0)  # its windows: the farthest start, the turn-rounds
     for subtask in mission.subtasks:
         _station_curve(subtask.trajectory_m, mission.ata.direction).prepare()
 
