@@ -2,7 +2,7 @@
 
     python benchmarks/bench_mission_time.py [--config FILE] [--vehicles 32] [--seeds 1-20]
                                             [--faults none] [--fleet-size-hint N|none]
-                                            [--noise] [--jobs 2]
+                                            [--noise] [--cluster EAST,NORTH,SIDE] [--jobs 2]
 
 Flies lockstep runs and prints, per seed, for the curve the fleet allocated on:
 
@@ -23,12 +23,17 @@ Flies lockstep runs and prints, per seed, for the curve the fleet allocated on:
 
 The summary lines give medians and 90th percentiles, beside the paper's windows for the
 same curve (Lemma 1 on the area's diagonal, Lemma 2, and Step 4's (L' + 4 pi r_w + d_s) / v_f).
+``--cluster`` starts the whole fleet in a square of SIDE metres centred at (EAST, NORTH) about
+the mission's origin (``simulation.scatter`` replaced, the minimum separation cut to fit): the
+fleet arrives on Q_k in one bunch, Lemma 2's worst case, which the optimistic first flight of a
+curve is not sized for.
 Runs on the code it is run with, so ``PYTHONPATH=<other checkout>`` measures another version.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
@@ -63,14 +68,26 @@ class Job:
     faults: str
     hint: str | None
     noise: bool | None
+    cluster: tuple[float, float, float] | None = None
+
+
+CLUSTER_PACKING = 0.25
+"""A clustered start's minimum separation fills at most this share of its square with discs."""
 
 
 def _mission(job: Job) -> Mission:
     mission = load_mission(job.config)
+    if job.cluster is not None:
+        east_m, north_m, side_m = job.cluster
+        half_m = side_m / 2.0
+        simulation = dict(mission.document.get("simulation") or {})
+        simulation["scatter"] = {"enu_m": [[east_m - half_m, north_m - half_m], [east_m + half_m, north_m - half_m],
+                                           [east_m + half_m, north_m + half_m], [east_m - half_m, north_m + half_m]]}
+        separation_m = 2.0 * math.sqrt(CLUSTER_PACKING * side_m**2 / (math.pi * job.vehicles))
+        simulation["min_separation_m"] = min(float(simulation.get("min_separation_m", 0.0)), separation_m)
+        mission = dataclasses.replace(mission, document={**mission.document, "simulation": simulation})
     if job.hint is None:
         return mission
-    import dataclasses
-
     hint = None if job.hint == "none" else int(job.hint)
     spec = dataclasses.replace(mission.spec, ata=dataclasses.replace(mission.spec.ata, fleet_size_hint=hint))
     return dataclasses.replace(mission, spec=spec)
@@ -305,13 +322,20 @@ def main() -> None:
     parser.add_argument("--faults", default="none", help="fault profiles, as the campaign's axis (none: clean)")
     parser.add_argument("--fleet-size-hint", default=None, help="override ata.fleet_size_hint (none: no hint)")
     parser.add_argument("--noise", action="store_true", default=None, help="the mission's sensor noise on")
+    parser.add_argument("--cluster", default=None, metavar="EAST,NORTH,SIDE",
+                        help="start the fleet in a square of SIDE m at (EAST, NORTH) m about the origin")
     parser.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args()
+    cluster = None
+    if args.cluster is not None:
+        east_m, north_m, side_m = (float(v) for v in args.cluster.split(","))
+        cluster = (east_m, north_m, side_m)
     faults = "" if args.faults == "none" else args.faults.replace("+", ",")
-    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise) for seed in _seeds(args.seeds)]
+    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise, cluster) for seed in _seeds(args.seeds)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(measure, jobs))
-    print(f"{args.config or 'built-in mission'}, n = {args.vehicles}, faults {args.faults}, seeds {args.seeds}; "
+    where = f", starting in a {cluster[2]:g} m square at ({cluster[0]:g}, {cluster[1]:g}) m" if cluster else ""
+    print(f"{args.config or 'built-in mission'}, n = {args.vehicles}, faults {args.faults}, seeds {args.seeds}{where}; "
           "seconds, on the curve allocated on (k = curves flown)")
     print_table(rows)
 

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from ata_companion import lockstep
+from ata_companion.core import plan
 from ata_companion.core.machine import AtaMachine
 from ata_companion.core.spacing import SpeedBand, held_speed_band
 from ata_companion.core.types import Decision, OwnState, Setpoint
@@ -22,6 +23,13 @@ def test_the_speed_band_is_what_the_airframe_holds_at_every_heading() -> None:
     assert band == SpeedBand(19.0, 23.0) and band.mid_m_s == 21.0  # 23 + 5 = 28 upwind, 19 - 5 = 14 downwind
     assert held_speed_band(18.0, 1.5, 14.0, 28.0, 7.0) is None  # 14 + 7 = 28 - 7: no room at all
     assert held_speed_band(25.0, 1.5, 12.0, 30.0, 6.0) is None  # v_f + w above the top airspeed: v_f not held upwind
+
+
+def _first_flight(mission: Mission) -> plan.CurvePlan:
+    """The first curve's plan from t0 = 0 (its optimistic first flight)."""
+    first = plan.plan_iteration(mission.spec, 0, plan.first_length_m(mission.spec), 0.0, full=False)
+    assert first is not None
+    return first
 
 
 def _fly_alone(mission: Mission, wind_m_s: tuple[float, float], seconds: float, dt_s: float = 0.1):
@@ -47,15 +55,18 @@ def _fly_alone(mission: Mission, wind_m_s: tuple[float, float], seconds: float, 
 def test_a_fixed_wing_in_wind_holds_the_curve_through_its_corners(monterey: Mission) -> None:
     # The nose turns, the track follows at a cos(crab) / v_g of its rate: commanded as the
     # guidance's course rate, downwind corners went 4.4 m wide here.
-    machine, flown = _fly_alone(monterey, (0.0, 5.0), 600.0)
+    first = _first_flight(monterey)
+    machine, flown = _fly_alone(monterey, (0.0, 5.0), first.t_check_s)
     band = machine.speed_band()
     assert band is not None and band.low_m_s == pytest.approx(19.0, abs=0.01) and band.high_m_s == pytest.approx(23.0, abs=0.01)
-    on_curve = [abs(cross) for t, phase, cross, _ in flown if phase == "spacing" and t > 300.0]
+    # From 60 s into Step 3 (the join is over) to the decision: more than a lap of the corners.
+    on_curve = [abs(cross) for t, phase, cross, _ in flown if phase in ("spacing", "polish") and t > first.t_spacing_s + 60.0]
+    assert (first.t_check_s - first.t_spacing_s - 60.0) * 19.0 > first.length_m
     assert on_curve and max(on_curve) < 1.5
 
 
 def test_a_wind_the_airframe_cannot_hold_makes_it_abstain_and_say_why(monterey: Mission) -> None:
-    t_check_s = 720.0  # the built-in mission's first decision is at 717 s
+    t_check_s = _first_flight(monterey).t_check_s + 3.0  # just past the first decision
     machine, flown = _fly_alone(monterey, (8.0, 0.0), t_check_s)
     assert machine.speed_band() is None
     decisions = [o for *_, outputs in flown for o in outputs if isinstance(o, Decision)]
