@@ -34,6 +34,7 @@ from shapely.geometry import Polygon
 from ata_companion.core import geometry
 from ata_companion.core.altitude import AltitudePlan, band_limit_m
 from ata_companion.core.config import AtaParams, MissionSpec, SensorModel, Subtask, VehicleLimits
+from ata_companion.core.spacing import held_speed_band
 from ata_companion.errors import ConfigError
 from ata_companion.geo.enu import enu_of_latlon
 from ata_companion.geo.shapes import CIRCLE, Shape, describe
@@ -156,6 +157,7 @@ ATA_NUMBERS: dict[str, tuple[float, float]] = {
     "polish_gain_end_span": (0.0, 1.0),
     "gap_filter_s": (0.0, 60.0),
     "control_period_s": (0.01, 1.0),
+    "planning_wind_m_s": (0.0, 50.0),
 }
 """The ``ata`` block's plain numbers with their ranges; the defaults are ``AtaParams``'s."""
 ATA_KEYS = ("direction", "shrink", "fleet_size_hint", "max_iterations", "grow_distance_m", *ATA_NUMBERS)
@@ -188,7 +190,7 @@ def parse_mission(document: Any, path: str = "<memory>") -> Mission:
         radar_elevation_fov_rad=math.radians(radar.number("elevation_fov_deg", low=1.0, high=180.0, default=180.0)),
         gps_sigma_m=gps.number("sigma_m", low=0.0, high=MAX_SIGMA_M, default=1.5),
     )
-    ata = _ata(root.child("ata", optional=True), sensors)
+    ata = _ata(root.child("ata", optional=True), sensors, vehicle)
     spec_without_subtasks = MissionSpec(
         name=root.string("name"), area_m=area, subtasks=(), vehicle=vehicle, sensors=sensors, ata=ata
     )
@@ -307,7 +309,7 @@ def _vehicle(node: Node, *, fixed_wing: bool) -> VehicleLimits:
     )
 
 
-def _ata(node: Node, sensors: SensorModel) -> AtaParams:
+def _ata(node: Node, sensors: SensorModel, vehicle: VehicleLimits) -> AtaParams:
     node.known(ATA_KEYS)
     defaults = AtaParams()
     numbers = {
@@ -319,6 +321,17 @@ def _ata(node: Node, sensors: SensorModel) -> AtaParams:
     for name, value in (("grow_distance_m", grow), ("min_spacing_m", numbers["min_spacing_m"])):
         if value is not None and value >= sensors.radar_range_m:
             raise ConfigError(node.key(name), f"must be below radar.range_m = {sensors.radar_range_m:g}", value)
+    wind_m_s = numbers["planning_wind_m_s"]
+    if vehicle.fixed_wing and wind_m_s > 0.0 and held_speed_band(
+        vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s, vehicle.max_speed_m_s, wind_m_s
+    ) is None:
+        raise ConfigError(
+            node.key("planning_wind_m_s"),
+            "the airframe holds no ground speed of [v_f, k_up v_f] at every heading in this wind (it needs "
+            "vehicle.min_speed_m_s + wind below vehicle.max_speed_m_s - wind and k_up v_f, and v_f + wind "
+            "at most vehicle.max_speed_m_s)",
+            wind_m_s,
+        )
     return AtaParams(
         direction=1 if direction == "ccw" else -1,
         grow_distance_m=grow,

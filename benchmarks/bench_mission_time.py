@@ -2,7 +2,8 @@
 
     python benchmarks/bench_mission_time.py [--config FILE] [--vehicles 32] [--seeds 1-20]
                                             [--faults none] [--fleet-size-hint N|none]
-                                            [--noise] [--cluster EAST,NORTH,SIDE] [--jobs 2]
+                                            [--noise] [--cluster EAST,NORTH,SIDE]
+                                            [--planning-wind M_S] [--jobs 2]
 
 Flies lockstep runs and prints, per seed, for the curve the fleet allocated on:
 
@@ -69,6 +70,7 @@ class Job:
     hint: str | None
     noise: bool | None
     cluster: tuple[float, float, float] | None = None
+    planning_wind_m_s: float | None = None
 
 
 CLUSTER_PACKING = 0.25
@@ -86,11 +88,12 @@ def _mission(job: Job) -> Mission:
         separation_m = 2.0 * math.sqrt(CLUSTER_PACKING * side_m**2 / (math.pi * job.vehicles))
         simulation["min_separation_m"] = min(float(simulation.get("min_separation_m", 0.0)), separation_m)
         mission = dataclasses.replace(mission, document={**mission.document, "simulation": simulation})
-    if job.hint is None:
-        return mission
-    hint = None if job.hint == "none" else int(job.hint)
-    spec = dataclasses.replace(mission.spec, ata=dataclasses.replace(mission.spec.ata, fleet_size_hint=hint))
-    return dataclasses.replace(mission, spec=spec)
+    ata = mission.spec.ata
+    if job.hint is not None:
+        ata = dataclasses.replace(ata, fleet_size_hint=None if job.hint == "none" else int(job.hint))
+    if job.planning_wind_m_s is not None:
+        ata = dataclasses.replace(ata, planning_wind_m_s=job.planning_wind_m_s)
+    return dataclasses.replace(mission, spec=dataclasses.replace(mission.spec, ata=ata))
 
 
 def _settled_from_s(t_s: np.ndarray, error: np.ndarray, limit: float, start_s: float, end_s: float) -> float | None:
@@ -142,7 +145,7 @@ def paper_windows_s(spec: MissionSpec, length_m: float) -> dict[str, float]:
     grown_m = plan.grown_for(spec, length_m).length_m
     return {
         "transit": 4.0 * math.pi / w_max + spec.area_diagonal_m / v_f,
-        "spacing": plan.spacing_window_s(spec, length_m),
+        "spacing": length_m / ((spec.vehicle.speed_up_factor - 1.0) * v_f),
         "check": (grown_m + 4.0 * math.pi * r_w + spec.sensors.radar_range_m) / v_f,
     }
 
@@ -324,6 +327,8 @@ def main() -> None:
     parser.add_argument("--noise", action="store_true", default=None, help="the mission's sensor noise on")
     parser.add_argument("--cluster", default=None, metavar="EAST,NORTH,SIDE",
                         help="start the fleet in a square of SIDE m at (EAST, NORTH) m about the origin")
+    parser.add_argument("--planning-wind", type=float, default=None, metavar="M_S",
+                        help="override ata.planning_wind_m_s, the wind the spacing windows are planned for")
     parser.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args()
     cluster = None
@@ -331,10 +336,14 @@ def main() -> None:
         east_m, north_m, side_m = (float(v) for v in args.cluster.split(","))
         cluster = (east_m, north_m, side_m)
     faults = "" if args.faults == "none" else args.faults.replace("+", ",")
-    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise, cluster) for seed in _seeds(args.seeds)]
+    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise, cluster, args.planning_wind) for seed in _seeds(args.seeds)]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(measure, jobs))
-    where = f", starting in a {cluster[2]:g} m square at ({cluster[0]:g}, {cluster[1]:g}) m" if cluster else ""
+    where = ""
+    if args.planning_wind is not None:
+        where += f", windows planned for {args.planning_wind:g} m/s of wind"
+    if cluster is not None:
+        where += f", starting in a {cluster[2]:g} m square at ({cluster[0]:g}, {cluster[1]:g}) m"
     print(f"{args.config or 'built-in mission'}, n = {args.vehicles}, faults {args.faults}, seeds {args.seeds}{where}; "
           "seconds, on the curve allocated on (k = curves flown)")
     print_table(rows)

@@ -78,6 +78,12 @@ ata:
   # Operators know the fleet has at least 20 aircraft: start on 0.9 * 20 * d_s = 2700 m
   # instead of the largest curve (8.2 km, too long for fewer than 58 aircraft).
   fleet_size_hint: 20
+  # Fixed wings: the wind the spacing windows are planned for (default 0, still air). In 5 m/s
+  # this airframe holds 19-23 m/s over the ground at every heading, where still air gives
+  # 18-27, so Step 3 closes gaps at 4/9 the rate; planning for it makes the windows that much
+  # longer (a fleet in a wind it was not planned for mostly flies its first curve twice).
+  # Refused if the airframe holds no common ground speed in it.
+  #   planning_wind_m_s: 5.0
 
 # Each subtask: a unique id; exactly one of fraction (of the fleet) and count (aircraft);
 # a priority (distinct, lower served first; default: the list order); exactly one trajectory:

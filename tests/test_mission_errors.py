@@ -114,6 +114,8 @@ MISTAKES = [
     Mistake("spacing beyond the radar", "ata.min_spacing_m", 150.0, "ata.min_spacing_m", "150.0"),
     Mistake("grow distance beyond the radar", "ata.grow_distance_m", 400.0, "ata.grow_distance_m", "400.0"),
     Mistake("unknown direction", "ata.direction", "clockwise", "ata.direction", "'clockwise'"),
+    Mistake("a planning wind the airframe cannot fly in", "ata.planning_wind_m_s", 7.5, "ata.planning_wind_m_s", "7.5"),
+    Mistake("a negative planning wind", "ata.planning_wind_m_s", -2.0, "ata.planning_wind_m_s", "-2.0"),
 ]
 
 

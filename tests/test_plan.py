@@ -227,6 +227,21 @@ def test_a_curves_first_flight_is_optimistic() -> None:
     assert again.t_spacing_s - again.t_start_s < 0.6 * (first.t_spacing_s - first.t_start_s)
 
 
+def test_a_planning_wind_lengthens_the_spacing_windows_by_the_band_a_fixed_wing_holds() -> None:
+    mission = load_mission(MONTEREY)
+    spec = mission.spec
+    windy = dataclasses.replace(spec, ata=dataclasses.replace(spec.ata, planning_wind_m_s=5.0))
+    length_m = plan.first_length_m(spec)
+    # Built-in airframe, 14-28 m/s airspeed: 18-27 m/s in still air, 19-23 m/s held at every heading in 5 m/s.
+    assert plan.planned_band_width_m_s(spec) == pytest.approx(9.0)
+    assert plan.planned_band_width_m_s(windy) == pytest.approx(4.0)
+    assert plan.spacing_window_s(windy, length_m) == pytest.approx(length_m / 4.0)
+    assert plan.spacing_window_s(windy, length_m, full=False) == pytest.approx(plan.OPTIMISTIC_SPACING_FRACTION * length_m / 4.0)
+    # A multirotor holds its speeds in a wind: the windows stay the paper's.
+    copter = dataclasses.replace(windy, vehicle=dataclasses.replace(spec.vehicle, fixed_wing=False))
+    assert plan.spacing_window_s(copter, length_m) == pytest.approx(plan.spacing_window_s(spec, length_m))
+
+
 def test_fleet_size_hint_starts_short() -> None:
     document = square_mission_document(side_m=4000.0)
     document["ata"]["fleet_size_hint"] = 20

@@ -3,6 +3,7 @@ the guidance's ground speed and course rate, and the fleet in the ``wind`` profi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -81,7 +82,11 @@ def test_a_wind_the_airframe_cannot_hold_makes_it_abstain_and_say_why(monterey: 
 @pytest.mark.slow
 def test_32_fixed_wings_in_wind_allocate_on_their_first_curve(monterey: Mission) -> None:
     # Before: every aircraft abstained on the first curve ("n unstable over the window
-    # (31.63, 30.53)"), and the fleet allocated on its 4th curve at 7406 s.
-    summary = lockstep.simulate(monterey, 32, 1, faults=parse_faults("wind")).summary
+    # (31.63, 30.53)"), and the fleet allocated on its 4th curve at 7406 s. The windows are
+    # planned for the profile's 5 m/s: planned for still air, the optimistic first flight is
+    # too short for the narrower speed band and this seed flies the curve twice.
+    ata = dataclasses.replace(monterey.spec.ata, planning_wind_m_s=5.0)
+    windy = dataclasses.replace(monterey, spec=dataclasses.replace(monterey.spec, ata=ata))
+    summary = lockstep.simulate(windy, 32, 1, faults=parse_faults("wind")).summary
     assert summary["outcome"] == "allocated" and summary["correct"], summary
     assert summary["iterations"] == summary["min_iterations"] == 1

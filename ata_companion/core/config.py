@@ -91,6 +91,7 @@ class AtaParams:
     polish_gain_end_span: float = 0.05  # ... with the second neighbours in range
     gap_filter_s: float = 1.0
     control_period_s: float = 0.1
+    planning_wind_m_s: float = 0.0  # the wind a fixed wing's spacing windows are planned for (plan.spacing_window_s)
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,6 +34,7 @@ from shapely.geometry import LinearRing, Polygon
 from ata_companion.core import geometry, guidance
 from ata_companion.core.config import MissionSpec
 from ata_companion.core.curve import ClosedCurve
+from ata_companion.core.spacing import held_speed_band
 
 TRANSIT_SLACK = 1.15
 """Lemma 1 bounds the Dubins path; tracking it takes a little longer (and starts off it)."""
@@ -188,10 +189,32 @@ def farthest_start_m(spec: MissionSpec, length_m: float, from_length_m: float | 
 
 
 def spacing_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
-    """Lemma 2: Delta T_k = L_k / ((k_up - 1) v_f); ``full`` False: the optimistic first flight's share."""
-    vehicle = spec.vehicle
-    lemma_2 = length_m / ((vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s)
+    """Lemma 2: Delta T_k = L_k / (v_high - v_low); ``full`` False: the optimistic first flight's share.
+
+    In still air the two speeds are v_f and k_up v_f, the paper's (k_up - 1) v_f. A fixed
+    wing in a wind holds only the narrower band of ``spacing.held_speed_band`` at every
+    heading (built-in airframe, 5 m/s: 19-23 m/s, 4 m/s where still air gives 9), so the
+    law closes gaps that much slower; the windows are planned for the mission's
+    ``ata.planning_wind_m_s`` (the windows are common, so they cannot follow the wind each
+    aircraft measures). Measured on the built-in mission in the ``wind`` profile (5 m/s)
+    planned for still air: 4 of 10 seeds allocated on the optimistic first flight.
+    """
+    lemma_2 = length_m / planned_band_width_m_s(spec)
     return lemma_2 if full else OPTIMISTIC_SPACING_FRACTION * lemma_2
+
+
+def planned_band_width_m_s(spec: MissionSpec) -> float:
+    """v_high - v_low of the spacing laws in the planning wind (k_up - 1) v_f in still air or for a multirotor."""
+    vehicle = spec.vehicle
+    still_m_s = (vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s
+    wind_m_s = spec.ata.planning_wind_m_s
+    if not vehicle.fixed_wing or wind_m_s <= 0.0:
+        return still_m_s
+    band = held_speed_band(vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s,
+                           vehicle.max_speed_m_s, wind_m_s)
+    if band is None:  # refused when the mission is loaded; a hand-built spec keeps still air
+        return still_m_s
+    return band.high_m_s - band.low_m_s
 
 
 MEASURE_SE_SQRT_S = 0.42
