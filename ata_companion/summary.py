@@ -43,6 +43,10 @@ def summarise(
       a re-trigger. A loss no other aircraft saw (``unseen_losses``: the only member of its
       subtask, say) is still no secret: its ground station lost its link and its last
       STATUSTEXT said what it was assigned;
+    - "degraded" too when an aircraft never took control (its agent's ``failed`` record has no
+      iteration and it has no ``engaged`` record: the autopilot refused GUIDED, say)
+      and all the others allocated L(n_alive, k) without it (``not_engaged`` lists it): the
+      fleet did right by the aircraft that flew, but the mission is short of one;
     - "failed" otherwise (some failed, some never decided, a split between iterations), with
       the reason, so a broken consensus can never pass for an allocation.
 
@@ -62,7 +66,8 @@ def summarise(
         if (started_s is None or rec.get("time_s") is None or rec["time_s"] >= started_s)  # lost in this run
         and _had_decided(records, int(rec["vehicle"]), rec.get("t_s"))
     ]
-    flying = vehicles - len(gone)
+    not_engaged = _not_engaged(records, gone)
+    flying = vehicles - len(gone) - len(not_engaged)
     assigned: dict[int, Mapping[str, Any]] = {}
     failed: dict[int, Mapping[str, Any]] = {}
     on_station: dict[int, float | None] = {}
@@ -70,7 +75,7 @@ def summarise(
     abstentions = 0
     for rec in records:
         kind, vehicle = rec.get("event"), rec.get("vehicle")
-        if vehicle in gone:
+        if vehicle in gone or vehicle in not_engaged:
             continue
         if kind == "member_lost":
             subtask = str(rec.get("subtask_id"))
@@ -96,6 +101,12 @@ def summarise(
     unseen = [dict(rec) for rec in late_losses] if late_losses and not short else []
     if (short or late_losses) and stopped is None:
         outcome, reason = "degraded", _degraded_reason(short, late_losses)
+    elif len(assigned) == flying and flying > 0 and len(committed_in) == 1 and not_engaged:
+        never = ", ".join(f"aircraft {v} ({rec.get('reason')})" for v, rec in sorted(not_engaged.items()))
+        if allocation == expected:
+            outcome, reason = "degraded", f"never took control: {never}; the other {flying} allocated without it"
+        else:
+            outcome, reason = "failed", f"never took control: {never}; the other {flying} did not allocate L({flying}, k)"
     elif len(assigned) == flying and flying > 0 and len(committed_in) == 1:
         outcome, reason = "allocated", None
     else:
@@ -111,6 +122,7 @@ def summarise(
         **world,
         "lost": [dict(rec) for rec in lost],
         "n_alive": flying,
+        "not_engaged": [{"vehicle": v, "reason": rec.get("reason")} for v, rec in sorted(not_engaged.items())],
         "outcome": outcome,
         "reason": reason,
         "allocation": allocation,
@@ -159,6 +171,23 @@ def _had_decided(records: Iterable[Mapping[str, Any]], vehicle: int, t_s: float 
         if rec.get("event") == "assigned" or (rec.get("event") == "decision" and not rec.get("abstained")):
             return True
     return False
+
+
+def _not_engaged(records: Sequence[Mapping[str, Any]], gone: set[int]) -> dict[int, Mapping[str, Any]]:
+    """Aircraft whose agent failed before it ever took control: the fleet flew without them.
+
+    Their ``failed`` record has no iteration (the machine never flew a curve for them) and they
+    have no ``engaged`` record in the run; an internal error is never one of these (it stays
+    a failure, whatever the phase).
+    """
+    engaged = {rec.get("vehicle") for rec in records if rec.get("event") == "engaged"}
+    never: dict[int, Mapping[str, Any]] = {}
+    for rec in records:
+        vehicle = rec.get("vehicle")
+        if (rec.get("event") == "failed" and rec.get("iteration") is None and vehicle not in engaged
+                and vehicle not in gone and not str(rec.get("reason", "")).startswith("internal error")):
+            never.setdefault(int(vehicle), rec)
+    return never
 
 
 def _degraded_reason(short: Mapping[str, int], late_losses: Sequence[Mapping[str, Any]]) -> str:

@@ -1,0 +1,49 @@
+"""How a run is judged from its records alone: an aircraft that never took control."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ata_companion import lockstep
+from ata_companion.core.allocation import allocate
+from ata_companion.mission import Mission
+from ata_companion.records import record
+from ata_companion.summary import summarise
+
+
+def _judged(mission: Mission, records: list[dict[str, Any]], vehicles: int) -> dict[str, Any]:
+    return summarise(mission, records, vehicles=vehicles, seed=1, world={}, t_end_s=600.0, wall_s=0.0, mode="sitl")
+
+
+def _three_allocated(mission: Mission) -> list[dict[str, Any]]:
+    run = lockstep.simulate(mission, 3, 1)
+    assert run.summary["outcome"] == "allocated" and run.summary["correct"], run.summary
+    return list(run.events)
+
+
+def test_an_aircraft_that_never_took_control_leaves_the_others_allocation_degraded_not_failed(tiny: Mission) -> None:
+    # Its autopilot refused GUIDED for the whole retry window: the agent handed back and wrote
+    # `failed` with no iteration. The other three flew without it and allocated L(3).
+    refused = record("failed", 4, 0.5, 0.0, iteration=None, reason="could not take control: MAV_CMD_DO_SET_MODE denied")
+    summary = _judged(tiny, [*_three_allocated(tiny), refused], vehicles=4)
+    assert summary["outcome"] == "degraded", summary
+    assert summary["reason"].startswith("never took control: aircraft 4 (could not take control"), summary["reason"]
+    assert summary["not_engaged"] == [{"vehicle": 4, "reason": refused["reason"]}]
+    assert summary["n_alive"] == 3 and summary["expected"] == allocate(3, tiny.spec.subtasks).as_dict()
+    assert summary["allocation"] == summary["expected"]
+    assert not summary["correct"] and not summary["silent_wrong"]
+
+
+def test_an_internal_error_before_the_first_curve_is_still_a_failure(tiny: Mission) -> None:
+    crashed = record("failed", 4, 0.5, 0.0, iteration=None, reason="internal error: ZeroDivisionError: float division by zero")
+    summary = _judged(tiny, [*_three_allocated(tiny), crashed], vehicles=4)
+    assert summary["outcome"] == "failed" and summary["not_engaged"] == [], summary
+    assert summary["reason"].startswith("consensus split"), summary["reason"]
+
+
+def test_an_aircraft_that_engaged_is_judged_with_the_fleet(tiny: Mission) -> None:
+    # It took control and then failed outside the machine's iterations: not a non-starter.
+    engaged = record("engaged", 4, 0.2, 0.0, mode="GUIDED")
+    failed = record("failed", 4, 0.5, 0.0, iteration=None, reason="lost GUIDED")
+    summary = _judged(tiny, [*_three_allocated(tiny), engaged, failed], vehicles=4)
+    assert summary["outcome"] == "failed" and summary["not_engaged"] == [], summary
