@@ -196,15 +196,16 @@ def spacing_window_s(spec: MissionSpec, length_m: float, full: bool = True) -> f
     heading (built-in airframe, 5 m/s: 19-23 m/s, 4 m/s where still air gives 9), so the
     law closes gaps that much slower; the windows are planned for the mission's
     ``ata.planning_wind_m_s`` (the windows are common, so they cannot follow the wind each
-    aircraft measures). Measured on the built-in mission in the ``wind`` profile (5 m/s)
-    planned for still air: 4 of 10 seeds allocated on the optimistic first flight.
+    aircraft measures). Measured on the built-in mission in the ``wind`` profile (5 m/s),
+    32 aircraft: planned for still air, 4 of 10 seeds allocated on the optimistic first
+    flight (on station at 1,445 s, median); planned for 5 m/s, 10 of 10 (821 s).
     """
     lemma_2 = length_m / planned_band_width_m_s(spec)
     return lemma_2 if full else OPTIMISTIC_SPACING_FRACTION * lemma_2
 
 
 def planned_band_width_m_s(spec: MissionSpec) -> float:
-    """v_high - v_low of the spacing laws in the planning wind (k_up - 1) v_f in still air or for a multirotor."""
+    """The spacing laws' v_high - v_low in the planning wind: (k_up - 1) v_f in still air and for a multirotor."""
     vehicle = spec.vehicle
     still_m_s = (vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s
     wind_m_s = spec.ata.planning_wind_m_s
