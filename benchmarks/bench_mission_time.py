@@ -333,7 +333,12 @@ def main() -> None:
     args = parser.parse_args()
     cluster = None
     if args.cluster is not None:
-        east_m, north_m, side_m = (float(v) for v in args.cluster.split(","))
+        try:
+            east_m, north_m, side_m = (float(v) for v in args.cluster.split(","))
+        except ValueError:
+            parser.error(f"--cluster takes EAST,NORTH,SIDE in metres, got {args.cluster!r}")
+        if not side_m > 0.0:
+            parser.error(f"--cluster: SIDE must be positive, got {side_m:g}")
         cluster = (east_m, north_m, side_m)
     faults = "" if args.faults == "none" else args.faults.replace("+", ",")
     jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise, cluster, args.planning_wind) for seed in _seeds(args.seeds)]
