@@ -34,7 +34,7 @@ from shapely.geometry import Polygon
 from ata_companion.core import geometry
 from ata_companion.core.altitude import AltitudePlan, band_limit_m
 from ata_companion.core.config import AtaParams, MissionSpec, SensorModel, Subtask, VehicleLimits
-from ata_companion.core.spacing import held_speed_band
+from ata_companion.core.spacing import airframe_speed_band
 from ata_companion.errors import ConfigError
 from ata_companion.geo.enu import enu_of_latlon
 from ata_companion.geo.shapes import CIRCLE, Shape, describe
@@ -322,9 +322,7 @@ def _ata(node: Node, sensors: SensorModel, vehicle: VehicleLimits) -> AtaParams:
         if value is not None and value >= sensors.radar_range_m:
             raise ConfigError(node.key(name), f"must be below radar.range_m = {sensors.radar_range_m:g}", value)
     wind_m_s = numbers["planning_wind_m_s"]
-    if vehicle.fixed_wing and wind_m_s > 0.0 and held_speed_band(
-        vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s, vehicle.max_speed_m_s, wind_m_s
-    ) is None:
+    if wind_m_s > 0.0 and airframe_speed_band(vehicle, wind_m_s) is None:
         raise ConfigError(
             node.key("planning_wind_m_s"),
             "the airframe holds no ground speed of [v_f, k_up v_f] at every heading in this wind (it needs "

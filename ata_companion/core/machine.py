@@ -69,7 +69,7 @@ from ata_companion.core.spacing import (
     SpeedBand,
     bang_bang_speed,
     compromise_speed,
-    held_speed_band,
+    airframe_speed_band,
     polish_speed,
 )
 from ata_companion.core.types import (
@@ -252,8 +252,6 @@ class AtaMachine:
         self._reported_lost = False
         self._station_speed_m_s = mission.vehicle.cruise_speed_m_s
         self._located: tuple[ClosedCurve | None, float, float, tuple[float, float]] = (None, math.nan, math.nan, (0.0, 0.0))
-        vehicle = mission.vehicle
-        self._still_air_band = SpeedBand(vehicle.cruise_speed_m_s, vehicle.speed_up_factor * vehicle.cruise_speed_m_s)
         self._band_m = band_m(mission)
         prepare_curves(mission)
 
@@ -315,11 +313,7 @@ class AtaMachine:
     def speed_band(self) -> SpeedBand | None:
         """The ground speeds the spacing laws use: [v_f, k_up v_f], in a wind cut to those the
         airframe holds at every heading (``spacing.held_speed_band``); None: no such speed."""
-        vehicle = self.mission.vehicle
-        if not vehicle.fixed_wing:
-            return self._still_air_band
-        return held_speed_band(vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s,
-                               vehicle.max_speed_m_s, math.hypot(*self._wind_m_s))
+        return airframe_speed_band(self.mission.vehicle, math.hypot(*self._wind_m_s))
 
     def _law_band(self) -> SpeedBand:
         """``speed_band``, or in a wind too strong for any (the aircraft will abstain) the one
@@ -599,8 +593,7 @@ class AtaMachine:
             return abstain(f"navigation fix stale for {self._stale_s:.1f} s of the measuring window")
         vehicle = self.mission.vehicle
         wind_m_s = self._measured_wind_m_s()
-        if vehicle.fixed_wing and held_speed_band(vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s,
-                                                  vehicle.max_speed_m_s, wind_m_s) is None:
+        if airframe_speed_band(vehicle, wind_m_s) is None:
             return abstain(
                 f"wind {wind_m_s:.1f} m/s: no ground speed from v_f = {vehicle.cruise_speed_m_s:g} m/s up that this "
                 f"airframe holds at every heading (airspeed {vehicle.min_speed_m_s:g}-{vehicle.max_speed_m_s:g} m/s)"

@@ -34,7 +34,7 @@ from shapely.geometry import LinearRing, Polygon
 from ata_companion.core import geometry, guidance
 from ata_companion.core.config import MissionSpec
 from ata_companion.core.curve import ClosedCurve
-from ata_companion.core.spacing import held_speed_band
+from ata_companion.core.spacing import airframe_speed_band
 
 TRANSIT_SLACK = 1.15
 """Lemma 1 bounds the Dubins path; tracking it takes a little longer (and starts off it)."""
@@ -209,11 +209,8 @@ def planned_band_width_m_s(spec: MissionSpec) -> float:
     vehicle = spec.vehicle
     still_m_s = (vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s
     wind_m_s = spec.ata.planning_wind_m_s
-    if not vehicle.fixed_wing or wind_m_s <= 0.0:
-        return still_m_s
-    band = held_speed_band(vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s,
-                           vehicle.max_speed_m_s, wind_m_s)
-    if band is None:  # refused when the mission is loaded; a hand-built spec keeps still air
+    band = airframe_speed_band(vehicle, wind_m_s) if wind_m_s > 0.0 else None
+    if band is None:  # still air; a wind with no band is refused when the mission is loaded
         return still_m_s
     return band.high_m_s - band.low_m_s
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ata_companion.core.config import VehicleLimits
+
 
 @dataclass(frozen=True, slots=True)
 class SpeedBand:
@@ -56,6 +58,15 @@ def held_speed_band(
     if not high > low:
         return None
     return SpeedBand(low, high)
+
+
+def airframe_speed_band(vehicle: VehicleLimits, wind_speed_m_s: float) -> SpeedBand | None:
+    """``held_speed_band`` for ``vehicle``: a multirotor's velocity loop holds [v_f, k_up v_f]
+    over the ground in any wind it can fly in, a fixed wing only what its airspeeds allow."""
+    if not vehicle.fixed_wing:
+        return SpeedBand(vehicle.cruise_speed_m_s, vehicle.speed_up_factor * vehicle.cruise_speed_m_s)
+    return held_speed_band(vehicle.cruise_speed_m_s, vehicle.speed_up_factor, vehicle.min_speed_m_s,
+                           vehicle.max_speed_m_s, wind_speed_m_s)
 
 
 def compromise_speed(
