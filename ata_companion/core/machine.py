@@ -245,7 +245,6 @@ class AtaMachine:
         self._decision: Decision | None = None  # this curve's, once taken
         self._station_curve: ClosedCurve | None = None
         self._train: station.Train | None = None
-        self._station_t_s = 0.0
         self._station_gap_m = 0.0
         self._station_watch: FormationWatch | None = None
         self.station_watch_from_s = math.inf  # when every member of my subtask can be in its slot
@@ -727,7 +726,6 @@ class AtaMachine:
             return
         trajectory = next(s.trajectory_m for s in self.mission.subtasks if s.id == self.subtask_id)
         self._station_curve = _station_curve(trajectory, self.mission.ata.direction)
-        self._station_t_s = t_s
         length_m = self._station_curve.length_m
         self._station_gap_m = min(length_m / max(1, self.members), STATION_GAP_FRACTION * self.mission.sensors.radar_range_m)
         ring = self._station_gap_m * self.members >= length_m - 1e-6
