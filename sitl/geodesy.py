@@ -26,12 +26,10 @@ class LocalFrame:
         self.lat_deg = lat_deg
         self.lon_deg = lon_deg
         self.alt_m = alt_m
-        phi = math.radians(lat_deg)
-        lam = math.radians(lon_deg)
-        sp, cp, sl, cl = math.sin(phi), math.cos(phi), math.sin(lam), math.cos(lam)
-        n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sp * sp)
-        self._origin_ecef = np.array([(n + alt_m) * cp * cl, (n + alt_m) * cp * sl, (n * (1 - WGS84_E2) + alt_m) * sp])
-        self._origin_ecef_m = tuple(float(v) for v in self._origin_ecef)
+        self._origin_ecef_m = _ecef_m(lat_deg, lon_deg, alt_m)
+        self._origin_ecef = np.array(self._origin_ecef_m)
+        sp, cp = math.sin(math.radians(lat_deg)), math.cos(math.radians(lat_deg))
+        sl, cl = math.sin(math.radians(lon_deg)), math.cos(math.radians(lon_deg))
         # Columns: the ECEF directions of east, north, up.
         self._rotation = np.array([[-sl, -sp * cl, cp * cl], [cl, -sp * sl, cp * sl], [0.0, cp, sp]])
 
@@ -57,16 +55,20 @@ class LocalFrame:
 
     def to_enu(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
         """(east_m, north_m, up_m) of one geodetic point: ECEF, then the tangent plane's axes."""
-        phi, lam = math.radians(lat_deg), math.radians(lon_deg)
-        sp, cp, sl, cl = math.sin(phi), math.cos(phi), math.sin(lam), math.cos(lam)
-        n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sp * sp)
+        x, y, z = _ecef_m(lat_deg, lon_deg, alt_m)
         ox, oy, oz = self._origin_ecef_m
-        dx = (n + alt_m) * cp * cl - ox
-        dy = (n + alt_m) * cp * sl - oy
-        dz = (n * (1.0 - WGS84_E2) + alt_m) * sp - oz
+        dx, dy, dz = x - ox, y - oy, z - oz
         r = self._rotation  # columns: east, north, up; the inverse rotation is its transpose
         return (
             float(r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz),
             float(r[0, 1] * dx + r[1, 1] * dy + r[2, 1] * dz),
             float(r[0, 2] * dx + r[1, 2] * dy + r[2, 2] * dz),
         )
+
+
+def _ecef_m(lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+    """Geodetic (WGS-84, metres above the ellipsoid) -> earth-centred, earth-fixed metres."""
+    phi, lam = math.radians(lat_deg), math.radians(lon_deg)
+    sp, cp, sl, cl = math.sin(phi), math.cos(phi), math.sin(lam), math.cos(lam)
+    n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sp * sp)
+    return (n + alt_m) * cp * cl, (n + alt_m) * cp * sl, (n * (1.0 - WGS84_E2) + alt_m) * sp
