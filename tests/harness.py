@@ -182,7 +182,26 @@ def sitl_mission(mission: Any, simulation: dict[str, Any] | None = None) -> Sitl
     return parse_mission(document, mission.path)
 
 
-class AgentHarness:
+class _SimulatedFlight:
+    """What both harnesses share: a ``SitlServer`` as ``server`` and a ``fly(seconds)`` of their own."""
+
+    server: SitlServer
+
+    @property
+    def now_s(self) -> float:
+        """Simulated time since the simulator started."""
+        return self.server.now_s
+
+    async def until(self, condition: Callable[[], bool], *, seconds: float = 30.0) -> None:
+        """Fly until ``condition()`` holds; fail loudly if it does not within ``seconds``."""
+        for _ in range(round(seconds / self.server.tick_s)):
+            if condition():
+                return
+            await self.fly(self.server.tick_s)
+        raise AssertionError(f"condition not met within {seconds} s of simulated time")
+
+
+class AgentHarness(_SimulatedFlight):
     """An agent on aircraft ``system_id`` of a simulated fleet (see the module docstring).
 
     ``autopilot``/``frame``/``start`` pick the simulator's firmware, airframe and start (air:
@@ -242,11 +261,6 @@ class AgentHarness:
     @property
     def vehicle(self) -> Autopilot:
         return self.server.vehicles[self.system_id - 1]
-
-    @property
-    def now_s(self) -> float:
-        """Simulated time since the simulator started."""
-        return self.server.now_s
 
     @property
     def gps_s(self) -> float:
@@ -369,14 +383,6 @@ class AgentHarness:
                 return
         await self.settle()
 
-    async def until(self, condition: Callable[[], bool], *, seconds: float = 30.0) -> None:
-        """Fly until ``condition()`` holds; fail loudly if it does not within ``seconds``."""
-        for _ in range(round(seconds / self.server.tick_s)):
-            if condition():
-                return
-            await self.fly(self.server.tick_s)
-        raise AssertionError(f"condition not met within {seconds} s of simulated time")
-
     async def until_localised(self, *, seconds: float = 30.0) -> None:
         """Fly until the autopilot's estimator has a position. The simulator starts at boot;
         an aircraft already flying when its companion is triggered has long had one."""
@@ -393,7 +399,7 @@ class AgentHarness:
         return self.task.result()
 
 
-class FleetHarness:
+class FleetHarness(_SimulatedFlight):
     """A whole fleet, each aircraft with its own agent (the real ``AtaMachine`` by default),
     against one ``SitlServer`` in memory: the ``--sitl`` demo without processes or sockets.
 
@@ -441,10 +447,6 @@ class FleetHarness:
         return self.server.n
 
     @property
-    def now_s(self) -> float:
-        return self.server.now_s
-
-    @property
     def gps_s(self) -> float:
         return self.server.vehicles[0].gps_time_us(self.server.now_s) * 1e-6
 
@@ -484,14 +486,6 @@ class FleetHarness:
             await self.settle()
             if self.done:
                 return
-
-    async def until(self, condition: Callable[[], bool], *, seconds: float = 30.0) -> None:
-        """Fly until ``condition()`` holds; fail loudly if it does not within ``seconds``."""
-        for _ in range(round(seconds / self.server.tick_s)):
-            if condition():
-                return
-            await self.fly(self.server.tick_s)
-        raise AssertionError(f"condition not met within {seconds} s of simulated time")
 
     async def until_all(self, name: str, *, seconds: float = 30.0) -> None:
         """Until every agent has emitted a ``name`` record."""
