@@ -35,7 +35,7 @@ from ata_companion.driver import CoreFailure, Driver, MachineLike, Pacer
 from ata_companion.errors import CommandRejected, LinkError
 from ata_companion.link import autopilot as ap
 from ata_companion.link import fw_path, translate
-from ata_companion.link.codec import COMPANION_COMPONENT_ID, Codec, MAVLinkMessage, mavlink
+from ata_companion.link.codec import COMPANION_COMPONENT_ID, Codec, MAVLinkMessage, mavlink, param_set_message
 from ata_companion.link.connection import MavConnection
 from ata_companion.link.logs import system_logger
 from ata_companion.link.radar import MavlinkRadar, RadarPort
@@ -420,15 +420,17 @@ class Agent:
         """The operator's FW_AIRSPD_TRIM back at once, unconfirmed: the mode flying now uses it.
 
         ``_hand_back`` confirms it before the agent exits."""
+        restore = self._airspeed_to_restore()
+        if restore is not None:
+            self.conn.send(param_set_message(self.view.system_id, *restore))  # type: ignore[arg-type]
+
+    def _airspeed_to_restore(self) -> tuple[str, float] | None:
+        """(parameter, the operator's value) while the agent's airspeed is in the autopilot, else None."""
         profile = self.view.profile
-        if not self._airspeed_written or profile is None or profile.airspeed_param is None:
-            return
+        if not self._airspeed_written or profile is None or profile.airspeed_param is None or self.view.system_id is None:
+            return None
         original = self._autopilot_params.get(profile.airspeed_param)
-        if original is None or self.view.system_id is None:
-            return
-        message = ap.airspeed_message(profile, self.view.system_id, original)
-        if message is not None:
-            self.conn.send(message)
+        return None if original is None else (profile.airspeed_param, original)
 
     def _track_rad(self) -> float | None:
         """Where the aircraft is going: its course over ground when moving, else its heading.
@@ -733,13 +735,12 @@ class Agent:
 
     async def _restore_airspeed(self) -> None:
         """Put the operator's airspeed parameter back, confirmed by the autopilot's echo."""
-        profile = self.view.profile
-        if not self._airspeed_written or profile is None or profile.airspeed_param is None:
+        restore = self._airspeed_to_restore()
+        if restore is None:
             return
-        name, original = profile.airspeed_param, self._autopilot_params[profile.airspeed_param]
+        name, original = restore
         try:
-            assert self.view.system_id is not None
-            await self.conn.param(self.view.system_id, name, original)
+            await self.conn.param(self.view.system_id, name, original)  # type: ignore[arg-type]
             self._airspeed_written = False
             self.log.info("%s put back to %.2f", name, original)
         except LinkError as exc:
