@@ -7,7 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from ata_companion.core.spacing import CountEstimator, GapFilter, bang_bang_speed, polish_speed
+from ata_companion.core.spacing import (
+    PHASE_PINNING_RATE_1_S,
+    CountEstimator,
+    GapFilter,
+    SpeedBand,
+    bang_bang_speed,
+    phase_steering_speed,
+    polish_speed,
+)
 
 V_F = 18.0
 K_UP = 1.5
@@ -215,3 +223,45 @@ def test_a_neighbour_out_of_range_means_too_long_only_after_the_whole_window() -
     assert alone.estimate(142.5).curve_too_long
     wide = _estimator_with(100, 146.0, 147.0, alone=False)  # gaps near the radar range: too long either way
     assert wide.estimate(142.5, alone_means_too_long=True).curve_too_long
+
+
+def test_the_phase_steering_pulls_to_the_middle_of_the_slot_at_the_pinning_rate() -> None:
+    band = SpeedBand(V_F, K_UP * V_F)
+    slot_m, h = 84.0, 1e-3
+    slope = (phase_steering_speed(slot_m / 2 + h, slot_m, band) - phase_steering_speed(slot_m / 2 - h, slot_m, band)) / (2 * h)
+    assert slope == pytest.approx(-PHASE_PINNING_RATE_1_S, rel=1e-6)
+    assert phase_steering_speed(slot_m / 4, slot_m, band) > 0.0 > phase_steering_speed(3 * slot_m / 4, slot_m, band)
+    # A narrow band (a fixed wing in wind) caps the push, leaving the spacing law room.
+    narrow = SpeedBand(19.0, 20.0)
+    assert phase_steering_speed(slot_m / 4, slot_m, narrow) == pytest.approx(0.25)
+
+
+def test_the_phase_steering_damps_the_longest_spacing_wave() -> None:
+    """At the end of a polish (gain 0.1 /s) the nearest-neighbour law alone barely touches the
+    longest wave of 32 aircraft (4 K sin^2(pi / 32) = 0.004 /s); pinned to the slot lattice it
+    decays at the pinning rate."""
+    n, slot_m, gain, dt = 32, 84.0, 0.1, 0.1
+    band = SpeedBand(V_F, K_UP * V_F)
+    mid = band.mid_m_s
+    length = n * slot_m
+    lattice = (np.arange(n) + 0.5) * slot_m  # slot middles, in the frame moving at the mid speed
+    wave = 5.0 * np.sin(2 * np.pi * np.arange(n) / n)
+
+    def longest_wave_m(x: np.ndarray) -> float:
+        return float(np.abs(np.fft.rfft(x - lattice)[1]) * 2 / n)
+
+    def fly_frame(steer: bool, seconds: float) -> np.ndarray:
+        x = lattice + wave
+        for _ in range(int(seconds / dt)):
+            ahead, behind = ring_gaps(x, length)
+            v = np.array([polish_speed(a, b, V_F, K_UP, gain, band=band) - mid for a, b in zip(ahead, behind)])
+            if steer:
+                v += np.array([phase_steering_speed(xi % slot_m, slot_m, band) for xi in x])
+            x = x + v * dt
+        return x
+
+    start = longest_wave_m(lattice + wave)
+    alone = longest_wave_m(fly_frame(False, 30.0))
+    pinned = longest_wave_m(fly_frame(True, 30.0))
+    assert alone > 0.85 * start
+    assert pinned < start * math.exp(-0.8 * PHASE_PINNING_RATE_1_S * 30.0)

@@ -70,6 +70,7 @@ from ata_companion.core.spacing import (
     bang_bang_speed,
     compromise_speed,
     airframe_speed_band,
+    phase_steering_speed,
     polish_speed,
 )
 from ata_companion.core.types import (
@@ -180,9 +181,6 @@ COUNT_SEEN_FRACTION = 0.6
 """... and must have been seen on this share of the scans since it began: an aircraft is seen on
 nine in ten, while false tracks (0.2 a scan in the ``sensors`` profile) that a coasting gate
 strings together are seen on three in ten."""
-
-PHASE_SPEED_M_S = 0.5
-"""Peak speed of the phase steering: gentle next to the spacing law."""
 
 
 class ProtocolError(Exception):
@@ -818,7 +816,10 @@ class AtaMachine:
         decision time (the fleet moves at the mid speed) and nudges itself towards the middle
         of its slot. All aircraft share the same phase, so they all nudge alike: the gaps do
         not change, the whole formation slides until no one sits on a boundary. The push is a
-        sine of the phase, so aircraft straddling a boundary are pushed apart only gently.
+        sine of the phase: round the middle of the slot it pins each aircraft to the common
+        lattice, which damps the longest spacing wave far faster than the polish law can
+        (``spacing.PHASE_PINNING_RATE_1_S``); aircraft straddling a boundary are pushed apart as
+        gently as they are pinned.
         """
         if not (math.isfinite(front_m) and math.isfinite(behind_m)) or self._own is None:
             return 0.0
@@ -830,7 +831,7 @@ class AtaMachine:
         slot_m = length / n
         s_m, _ = self._locate(current.curve, self._own.x_m, self._own.y_m)
         predicted = s_m + band.mid_m_s * (current.t_check_s - now_s)
-        return PHASE_SPEED_M_S * math.sin(2.0 * math.pi * math.fmod(predicted, slot_m) / slot_m)
+        return phase_steering_speed(math.fmod(predicted, slot_m), slot_m, band)
 
     def _polish_gain_1_s(self, now_s: float) -> float:
         """The polish gain, lowered linearly to ``plan.polish_gain_end`` of itself over the window.

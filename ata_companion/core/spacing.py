@@ -8,6 +8,8 @@ Three pieces, each pure:
   which is metres at n = 32 and breaks n = L / d_n at n >= 64. A deadband makes it worse.
 - ``polish_speed``: after the bang-bang window, a proportional law around the mid speed,
   on filtered gaps, which damps the chatter (the alternating mode decays at 4 K).
+- ``phase_steering_speed``: the polish's common-mode push of each aircraft to the middle of
+  its slot, which also pins it to the common lattice of slot middles.
 - ``held_speed_band``: the ground speeds both laws may use in a wind, those the airframe can
   hold at every heading (a closed curve has them all), or None when there are none.
 - ``GapFilter``: an alpha-beta tracker of one gap that knows the aircraft's own speed, so
@@ -130,6 +132,37 @@ def polish_speed(
         command += gain_1_s * (gap_front2_m - gap_behind2_m)
     mid = 0.5 * (low + high)
     return min(high, max(low, mid + command))
+
+
+PHASE_PINNING_RATE_1_S = 0.11
+"""Slope of the phase steering at the middle of a slot: speed per metre off it, 1/s.
+
+Every aircraft steers to the middle of its own slot, so the steering also pins each one to
+the common lattice of slot middles, and that damps every spacing wave at this rate, the
+longest too, which the polish's nearest-neighbour law damps only at 4 K sin^2(pi / n)
+(0.004 /s at the end of the built-in mission's polish, n = 32). At a slot boundary the same
+slope pushes neighbours apart: a fleet whose phase starts there is stretched until it has
+left. Measured on the built-in mission (n = 32, ``sensors``, seeds 1-20; spread of the 32 n
+estimates at the decision): a peak of 0.5 m/s (0.037 /s on its 84 m slots) left a standard
+deviation of 0.10 and 4 runs with abstainers (two had started on a boundary and were still
+leaving it at the decision); 0.075 /s, 0.078 and 1 run; 0.11 /s, 0.065 and none (1 in
+seeds 21-40); 0.19 /s, 0.065 but 3 runs, its slope passing the GPS noise into the speed."""
+
+PHASE_BAND_FRACTION = 0.5
+"""... with its peak speed at most this share of the half-width of the spacing law's band."""
+
+
+def phase_steering_speed(offset_m: float, slot_m: float, band: SpeedBand) -> float:
+    """The speed to add to the polish law for an aircraft ``offset_m`` into its slot at the decision.
+
+    A sine of the offset: zero in the middle of the slot with slope -``PHASE_PINNING_RATE_1_S``
+    there (a pull towards it from either side), zero at the boundary with the same slope
+    pushing away, peaking between; the peak is capped at ``PHASE_BAND_FRACTION`` of the band's
+    half-width, so the spacing law keeps room to act.
+    """
+    peak_m_s = min(PHASE_PINNING_RATE_1_S * slot_m / (2.0 * math.pi),
+                   PHASE_BAND_FRACTION * 0.5 * (band.high_m_s - band.low_m_s))
+    return peak_m_s * math.sin(2.0 * math.pi * offset_m / slot_m)
 
 
 @dataclass(slots=True)
