@@ -1,6 +1,6 @@
 """The equal-distance laws of Step 3 and the estimates taken from them.
 
-Three pieces, each pure:
+The pieces, each pure:
 
 - ``bang_bang_speed``: the paper's law (fly k_up * v_f when the gap ahead is larger than the
   gap behind, else v_f). It settles within Lemma 2's bound, but in discrete time it locks
