@@ -143,10 +143,11 @@ longest too, which the polish's nearest-neighbour law damps only at 4 K sin^2(pi
 (0.004 /s at the end of the built-in mission's polish, n = 32). At a slot boundary the same
 slope pushes neighbours apart: a fleet whose phase starts there is stretched until it has
 left. Measured on the built-in mission (``benchmarks/bench_count_spread.py --pinning-rate R``:
-n = 32, ``sensors``, seeds 1-20, the spread of the 32 n estimates at the first decision): a peak of 0.5 m/s (0.037 /s on its 84 m slots) left a standard
-deviation of 0.10 and 4 runs with abstainers (two had started on a boundary and were still
-leaving it at the decision); 0.075 /s, 0.078 and 1 run; 0.11 /s, 0.065 and none (1 in
-seeds 21-40); 0.19 /s, 0.065 but 3 runs, its slope passing the GPS noise into the speed."""
+n = 32, ``sensors``, seeds 1-20, the spread of the 32 n estimates at the first decision): a
+peak of 0.5 m/s (0.037 /s on its 84 m slots) left a standard deviation of 0.10 and 4 runs
+with abstainers (two had started on a boundary and were still leaving it at the decision);
+0.075 /s, 0.078 and 1 run; 0.11 /s, 0.065 and none (1 in seeds 21-40); 0.19 /s, 0.065 but
+3 runs, its slope passing the GPS noise into the speed."""
 
 PHASE_BAND_FRACTION = 0.5
 """... with its peak speed at most this share of the half-width of the spacing law's band."""
