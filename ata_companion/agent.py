@@ -422,15 +422,15 @@ class Agent:
         ``_hand_back`` confirms it before the agent exits."""
         restore = self._airspeed_to_restore()
         if restore is not None:
-            self.conn.send(param_set_message(self.view.system_id, *restore))  # type: ignore[arg-type]
+            self.conn.send(param_set_message(*restore))
 
-    def _airspeed_to_restore(self) -> tuple[str, float] | None:
-        """(parameter, the operator's value) while the agent's airspeed is in the autopilot, else None."""
-        profile = self.view.profile
-        if not self._airspeed_written or profile is None or profile.airspeed_param is None or self.view.system_id is None:
+    def _airspeed_to_restore(self) -> tuple[int, str, float] | None:
+        """(system id, parameter, the operator's value) while the agent's airspeed is in the autopilot, else None."""
+        profile, system_id = self.view.profile, self.view.system_id
+        if not self._airspeed_written or profile is None or profile.airspeed_param is None or system_id is None:
             return None
         original = self._autopilot_params.get(profile.airspeed_param)
-        return None if original is None else (profile.airspeed_param, original)
+        return None if original is None else (system_id, profile.airspeed_param, original)
 
     def _track_rad(self) -> float | None:
         """Where the aircraft is going: its course over ground when moving, else its heading.
@@ -738,9 +738,9 @@ class Agent:
         restore = self._airspeed_to_restore()
         if restore is None:
             return
-        name, original = restore
+        system_id, name, original = restore
         try:
-            await self.conn.param(self.view.system_id, name, original)  # type: ignore[arg-type]
+            await self.conn.param(system_id, name, original)
             self._airspeed_written = False
             self.log.info("%s put back to %.2f", name, original)
         except LinkError as exc:
