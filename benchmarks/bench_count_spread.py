@@ -23,7 +23,9 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from ata_companion import lockstep
+from ata_companion.campaign.axes import parse_numbers
 from ata_companion.core import plan, spacing
+from ata_companion.errors import ConfigError
 from ata_companion.mission import load_mission
 from sitl.faults import parse_faults
 
@@ -35,25 +37,17 @@ def _first_decision_s() -> float:
     return first.t_check_s + 1.0
 
 
-def one(job: tuple[int, int, str, float | None]) -> tuple[int, int, float, float]:
-    vehicles, seed, faults, pinning_rate = job
+def one(job: tuple[int, int, str, float | None, float]) -> tuple[int, int, float, float]:
+    vehicles, seed, faults, pinning_rate, until_s = job
     if pinning_rate is not None:
         spacing.PHASE_PINNING_RATE_1_S = pinning_rate
-    run = lockstep.simulate(load_mission(None), vehicles, seed, faults=parse_faults(faults),
-                            max_time_s=_first_decision_s())
+    run = lockstep.simulate(load_mission(None), vehicles, seed, faults=parse_faults(faults), max_time_s=until_s)
     decisions = [r for r in run.events if r["event"] == "decision" and r["iteration"] == 0]
     errors = np.array([r["n_estimate_raw"] - vehicles for r in decisions if r.get("n_estimate_raw") is not None])
     abstained = sum(bool(r["abstained"]) for r in decisions)
     if errors.size == 0:
         return seed, abstained, float("nan"), float("nan")
     return seed, abstained, float(np.std(errors)), float(np.max(np.abs(errors)))
-
-
-def _seeds(text: str) -> list[int]:
-    if "-" in text:
-        first, last = (int(v) for v in text.split("-", 1))
-        return list(range(first, last + 1))
-    return [int(v) for v in text.split(",")]
 
 
 def main() -> None:
@@ -66,7 +60,12 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
     faults = "" if args.faults == "none" else args.faults
-    jobs = [(args.vehicles, seed, faults, args.pinning_rate) for seed in _seeds(args.seeds)]
+    try:
+        seeds = parse_numbers(args.seeds, "--seeds")
+    except ConfigError as exc:
+        parser.error(str(exc))
+    until_s = _first_decision_s()
+    jobs = [(args.vehicles, seed, faults, args.pinning_rate, until_s) for seed in seeds]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(one, jobs))
     rate = spacing.PHASE_PINNING_RATE_1_S if args.pinning_rate is None else args.pinning_rate

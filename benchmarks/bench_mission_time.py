@@ -44,8 +44,10 @@ from typing import Any
 import numpy as np
 
 from ata_companion import lockstep
+from ata_companion.campaign.axes import parse_numbers
 from ata_companion.core import plan
 from ata_companion.core.config import MissionSpec
+from ata_companion.errors import ConfigError
 from ata_companion.mission import Mission, load_mission
 from sitl.faults import parse_faults
 
@@ -310,13 +312,6 @@ def print_table(rows: list[dict[str, Any]]) -> None:
         print("the paper's windows on this curve: " + ", ".join(f"{k} {v:.0f} s" for k, v in paper.items()))
 
 
-def _seeds(text: str) -> list[int]:
-    if "-" in text:
-        low, high = text.split("-")
-        return list(range(int(low), int(high) + 1))
-    return [int(s) for s in text.split(",")]
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", default=None, help="mission file (default: the built-in mission)")
@@ -341,7 +336,11 @@ def main() -> None:
             parser.error(f"--cluster: SIDE must be positive, got {side_m:g}")
         cluster = (east_m, north_m, side_m)
     faults = "" if args.faults == "none" else args.faults.replace("+", ",")
-    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise, cluster, args.planning_wind) for seed in _seeds(args.seeds)]
+    try:
+        seeds = parse_numbers(args.seeds, "--seeds")
+    except ConfigError as exc:
+        parser.error(str(exc))
+    jobs = [Job(args.config, args.vehicles, seed, faults, args.fleet_size_hint, args.noise, cluster, args.planning_wind) for seed in seeds]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         rows = list(pool.map(measure, jobs))
     where = ""
