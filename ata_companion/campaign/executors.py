@@ -12,9 +12,12 @@ lockstep run is deterministic for its job, so the results are the same run for r
 from __future__ import annotations
 
 import concurrent.futures
+import multiprocessing
 import re
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 from ata_companion.errors import ConfigError
@@ -52,12 +55,27 @@ class Executor(Protocol):
 
 
 class LocalExecutor:
-    """A process pool on this machine: ``--jobs`` worker processes."""
+    """A process pool on this machine: ``--jobs`` worker processes.
 
-    def __init__(self, workers: int) -> None:
+    ``native``: a compiled build of the package (``campaign.native``). The workers are then
+    spawned, not forked, with the build first on their ``sys.path``: spawn hands a child the
+    parent's path and nothing of its imported modules, so the child imports the compiled copy.
+    The parent's own path gets the entry only while the pool lives; what the parent has
+    imported stays interpreted, and its later imports of ``ata_companion`` submodules follow
+    the package it already holds.
+    """
+
+    def __init__(self, workers: int, native: Path | None = None) -> None:
         self.workers = max(1, workers)
-        self.description = f"{self.workers} local process{'es' if self.workers > 1 else ''}"
-        self._pool = concurrent.futures.ProcessPoolExecutor(max_workers=self.workers)
+        kind = "compiled " if native is not None else ""
+        self.description = f"{self.workers} local {kind}process{'es' if self.workers > 1 else ''}"
+        self._path_entry = str(native) if native is not None else None
+        if self._path_entry is None:
+            self._pool = concurrent.futures.ProcessPoolExecutor(max_workers=self.workers)
+        else:
+            sys.path.insert(0, self._path_entry)
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
 
     def run_unordered(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[Finished]:
         futures = {self._pool.submit(fn, job): job for job in jobs}
@@ -71,6 +89,7 @@ class LocalExecutor:
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
+        self._forget_path()
 
     def abandon(self) -> None:
         # The pool has no public way to stop a running task: without this, Ctrl-C would wait
@@ -78,6 +97,12 @@ class LocalExecutor:
         for process in list(getattr(self._pool, "_processes", {}).values()):
             process.terminate()
         self._pool.shutdown(wait=True, cancel_futures=True)
+        self._forget_path()
+
+    def _forget_path(self) -> None:
+        if self._path_entry is not None and self._path_entry in sys.path:
+            sys.path.remove(self._path_entry)
+        self._path_entry = None
 
 
 class DaskExecutor:
@@ -121,6 +146,6 @@ class DaskExecutor:
         self.close()  # the runs in flight were cancelled when the loop over them stopped
 
 
-def make_executor(scheduler: str | None, workers: int) -> Executor:
-    """``--scheduler ADDRESS``: that Dask cluster; otherwise ``--jobs`` local processes."""
-    return DaskExecutor(scheduler) if scheduler else LocalExecutor(workers)
+def make_executor(scheduler: str | None, workers: int, native: Path | None = None) -> Executor:
+    """``--scheduler ADDRESS``: that Dask cluster; otherwise ``--jobs`` local processes (compiled: ``native``)."""
+    return DaskExecutor(scheduler) if scheduler else LocalExecutor(workers, native)

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from ata_companion import lockstep
-from ata_companion.campaign import table
+from ata_companion.campaign import native, table
 from ata_companion.campaign.axes import NOISE_MODES, parse_axes, parse_numbers
 from ata_companion.campaign.executors import make_executor
 from ata_companion.campaign.jobs import make_jobs
@@ -47,6 +47,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="local worker processes (ignored with --scheduler)")
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="send the runs to this Dask scheduler, e.g. tcp://HOST:8786 (the dask extra)")
+    parser.add_argument("--native", action="store_true",
+                        help="run the local processes on a mypyc-compiled copy of the same source, built and cached "
+                             "on first use (the native extra); the same results, faster")
     parser.add_argument("--out", metavar="FILE", default=None,
                         help="results file, one JSON line per finished run; a rerun skips the runs in it")
     parser.add_argument("--report", metavar="DIR", default=None,
@@ -66,9 +69,12 @@ def run(args: argparse.Namespace) -> int:
     jobs = make_jobs(mission, sizes, seeds, [axis.name for axis in axes], NOISE_MODES[args.noise])
     finished = read_finished(args.out) if args.out else {}
     resumed = [finished[job.key] for job in jobs if job.key in finished]
+    if args.native and args.scheduler:
+        raise ConfigError("--native", "compiles for this machine's processes only; a Dask worker runs its own install")
+    built = _native_build() if args.native else None
     results_file = ResultsFile(args.out) if args.out else None
     try:
-        executor = make_executor(args.scheduler, args.jobs)
+        executor = make_executor(args.scheduler, args.jobs, built)
         try:
             outcome = run_campaign(jobs, executor, finished=finished, results_file=results_file,
                                    progress=CampaignProgress(len(jobs), resumed))
@@ -86,3 +92,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"report: {Path(out).resolve()}", file=sys.stderr)
     wrong = sum(row.rates["silent_wrong"].k for row in rows)
     return 1 if wrong or outcome.errors else 0
+
+
+def _native_build() -> Path:
+    """The compiled copy of this source (``campaign.native``); a failed build is the user's to fix, said plainly."""
+    try:
+        return native.ensure_built(say=lambda message: print(message, file=sys.stderr, flush=True))
+    except native.NativeBuildError as exc:
+        raise ConfigError("--native", str(exc)) from None

@@ -87,15 +87,15 @@ def allocate(n: int, subtasks: Sequence[Subtask]) -> Allocation:
 
 def _demands(n: int, ordered: Sequence[Subtask]) -> dict[str, int]:
     demands = {s.id: s.count for s in ordered if s.count is not None}
-    shared = [s for s in ordered if s.fraction is not None]
+    shared = [(s, s.fraction) for s in ordered if s.fraction is not None]
     if not shared:
         return demands
-    exact = [n * s.fraction for s in shared]
+    exact = [n * fraction for _, fraction in shared]
     floors = [math.floor(q) for q in exact]
     target = math.floor(sum(exact, Fraction(0)))
     spare = target - sum(floors)
     by_remainder = sorted(range(len(shared)), key=lambda i: (-(exact[i] - floors[i]), i))
     for i in by_remainder[:spare]:
         floors[i] += 1
-    demands.update({s.id: f for s, f in zip(shared, floors, strict=True)})
+    demands.update({s.id: f for (s, _), f in zip(shared, floors, strict=True)})
     return demands

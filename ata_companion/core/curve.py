@@ -538,7 +538,10 @@ class ClosedCurve:
         The grid must be built (:meth:`_segment_grid`). None means the point lies farther than
         ``_grid_sure_m`` from the curve; otherwise the answer is the brute force's, exactly.
         """
-        rows = self._grid.get((math.floor(x_m / _GRID_CELL_M), math.floor(y_m / _GRID_CELL_M)))
+        grid = self._grid
+        if grid is None:
+            raise RuntimeError("the curve's segment grid is not built")
+        rows = grid.get((math.floor(x_m / _GRID_CELL_M), math.floor(y_m / _GRID_CELL_M)))
         if rows is None:
             return None
         best_d2 = math.inf

@@ -56,6 +56,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TypeVar
 
 
 from ata_companion.core import guidance, plan, station
@@ -87,6 +88,8 @@ from ata_companion.core.types import (
     Setpoint,
 )
 from ata_companion.core.watch import FormationWatch
+
+_T = TypeVar("_T")
 
 WAITING = "waiting"
 TRANSIT = "transit"
@@ -294,7 +297,7 @@ class AtaMachine:
         e, n = self._gust_wind_m_s
         self._gust_wind_m_s = (e + gain * (sample_e - e), n + gain * (sample_n - n))
         current = self.plan
-        if self.phase == POLISH and current.t_measure_s <= own.t_s < current.t_check_s:
+        if self.phase == POLISH and current is not None and current.t_measure_s <= own.t_s < current.t_check_s:
             start_s, seconds, sum_e, sum_n = self._window_wind
             if start_s != current.t_measure_s:
                 start_s, seconds, sum_e, sum_n = current.t_measure_s, 0.0, 0.0, 0.0
@@ -303,7 +306,7 @@ class AtaMachine:
     def _measured_wind_m_s(self) -> float:
         """The mean wind speed over this curve's measuring window (the 20 s one without it)."""
         start_s, seconds, sum_e, sum_n = self._window_wind
-        if start_s != self.plan.t_measure_s or seconds <= 0.0:
+        if start_s != self._planned().t_measure_s or seconds <= 0.0:
             return math.hypot(*self._wind_m_s)
         return math.hypot(sum_e, sum_n) / seconds
 
@@ -398,12 +401,12 @@ class AtaMachine:
 
     def _along_curve(self, scan: Contacts, x0: float, y0: float) -> list[tuple[float, float, float]]:
         """(x, y, s) of the scan's contacts inside the band around Q_k; the others fly elsewhere."""
-        return self.plan.curve.within_band([x0 + dx for dx in scan.dx_m], [y0 + dy for dy in scan.dy_m], self._band_m)
+        return self._planned().curve.within_band([x0 + dx for dx in scan.dx_m], [y0 + dy for dy in scan.dy_m], self._band_m)
 
     def _update_gaps(
         self, t_s: float, x0: float, y0: float, on_curve: list[tuple[float, float, float]], own_speed: float
     ) -> None:
-        curve = self.plan.curve
+        curve = self._planned().curve
         s_own, _ = self._locate(curve, x0, y0)
         measured = _nearest_gaps(s_own, on_curve, curve.length_m, 2.0 * self.mission.sensors.radar_range_m)
         front, behind, span_front, span_behind = measured
@@ -436,7 +439,7 @@ class AtaMachine:
         scans jump (a scan-to-scan test alone let a 3 m range noise turn a contact flying the
         other way into "traffic" on a few scans in a hundred).
         """
-        curve = self.plan.curve
+        curve = self._planned().curve
         sigma_m = self.mission.sensors.radar_sigma_m
         max_speed_m_s = self.mission.vehicle.max_speed_m_s
         self._scans_counted += 1
@@ -572,17 +575,20 @@ class AtaMachine:
         self._decision = decision
         if self._decided:
             self.subtask_id = decision.subtask_id
-            self._route = self._route_to(self.plan.grown)
+            self._route = self._route_to(self._planned().grown)
             self._transition(CHECK_GROWN, t_s, f"decided ({decision.reason}): fly Q'_k the other way")
         else:
             self._transition(CHECK_HOLD, t_s, f"abstained ({decision.reason}): hold Q_k")
 
     def _make_decision(self, t_s: float) -> Decision:
-        current = self.plan
+        current = self._planned()
         k = current.iteration
 
-        def abstain(reason: str, **extra: object) -> Decision:
-            return Decision(t_s=t_s, iteration=k, abstained=True, reason=reason, **extra)
+        def abstain(
+            reason: str, n_estimate: int | None = None, n_estimate_raw: float | None = None, curve_too_long: bool = False
+        ) -> Decision:
+            return Decision(t_s=t_s, iteration=k, abstained=True, reason=reason, n_estimate=n_estimate,
+                            n_estimate_raw=n_estimate_raw, curve_too_long=curve_too_long)
 
         window_s = max(1e-9, current.t_check_s - current.t_measure_s)
         fix_old = self._own is None or t_s - self._own.t_s > MAX_DECISION_FIX_AGE_S
@@ -595,13 +601,13 @@ class AtaMachine:
                 f"wind {wind_m_s:.1f} m/s: no ground speed from v_f = {vehicle.cruise_speed_m_s:g} m/s up that this "
                 f"airframe holds at every heading (airspeed {vehicle.min_speed_m_s:g}-{vehicle.max_speed_m_s:g} m/s)"
             )
-        estimate = self._counter_estimator.estimate(
+        estimate = _required(self._counter_estimator, "the count's estimator").estimate(
             self.mission.ata.spacing_limit_fraction * self.mission.sensors.radar_range_m,
             alone_means_too_long=not current.full,
         )
         if not estimate.trusted:
             return abstain(estimate.reason, n_estimate_raw=estimate.raw, curve_too_long=estimate.curve_too_long)
-        n = estimate.n
+        n = _required(estimate.n, "a trusted estimate's n")
         l_c = self._position.estimate(t_s)
         if l_c is None:
             return abstain("own arc-length position not measured", n_estimate=n, n_estimate_raw=estimate.raw)
@@ -641,7 +647,7 @@ class AtaMachine:
         return 2.0 * self.mission.sensors.gps_sigma_m + 1.0
 
     def _conclude_check(self, t_s: float) -> None:
-        current = self.plan
+        current = self._planned()
         established = self._decided and self._check_counter == 0
         if not self._decided:
             reason = "still on Q_k: the equal-distance condition was not established"
@@ -669,10 +675,10 @@ class AtaMachine:
         if self._decided:
             self._transition(RECHECK_GROWN, t_s, "check failed: stay on Q'_k and count who holds Q_k")
         elif self._decision is not None and self._decision.curve_too_long:
-            why = "a neighbour was out of range" if self.plan.full else "no neighbour was in range"
+            why = "a neighbour was out of range" if self._planned().full else "no neighbour was in range"
             self._transition(RECHECK_HOLD, t_s, f"check failed, {why}: hold Q_k")
         else:
-            self._route = self._route_to(self.plan.inner)
+            self._route = self._route_to(_required(self._planned().inner, "Q''_k"))
             self._transition(RECHECK_INNER, t_s, "check failed, unsure of n: fly Q''_k the other way")
 
     def _conclude_recheck(self, t_s: float) -> None:
@@ -683,7 +689,7 @@ class AtaMachine:
         ``plan.schedule_m``, not the built curve's: the curve flown again is then the very
         same one.
         """
-        current = self.plan
+        current = self._planned()
         if self.phase == RECHECK_HOLD:
             alone = "no neighbour in range here" if not current.full else "a neighbour was out of range here"
             shrink, reason = True, f"{alone}: the curve is too long"
@@ -718,7 +724,7 @@ class AtaMachine:
         self._tracks = []
 
     def _assign(self, t_s: float) -> None:
-        self._outputs.append(Assigned(t_s, self.plan.iteration, self.subtask_id, self.rank, self.members))
+        self._outputs.append(Assigned(t_s, self._planned().iteration, self.subtask_id, self.rank, self.members))
         if self.subtask_id is None:
             self._transition(ON_STATION, t_s, "null subtask: hold on Q'_k")
             return
@@ -727,11 +733,11 @@ class AtaMachine:
         length_m = self._station_curve.length_m
         self._station_gap_m = min(length_m / max(1, self.members), STATION_GAP_FRACTION * self.mission.sensors.radar_range_m)
         ring = self._station_gap_m * self.members >= length_m - 1e-6
-        current = self.plan
-        first_index = self._decision.index_on_curve - self.rank
+        current = self._planned()
+        first_index = _required(_required(self._decision, "the decision").index_on_curve, "the decision's index") - self.rank
         self._train = station.plan_train(
             self.mission, current.curve, current.grown, self._station_curve, first_index, self.members,
-            self.allocation.n, self._station_gap_m, current.t_check_s, t_s, plan.transit_turn_radius_m(self.mission),
+            _required(self.allocation, "the allocation").n, self._station_gap_m, current.t_check_s, t_s, plan.transit_turn_radius_m(self.mission),
         )
         position = self._train.positions[self.rank]
         if self.members > 1:
@@ -761,6 +767,14 @@ class AtaMachine:
         self._outputs.append(PhaseChanged(t_s, self.iteration, old, new_phase, reason))
 
     # -- steering -------------------------------------------------------------------------
+
+    def _planned(self) -> plan.CurvePlan:
+        """The curve being flown: every phase after the first trigger-time step has one."""
+        return _required(self.plan, "the curve's plan")
+
+    def _station_curve_now(self) -> ClosedCurve:
+        """The subtask's trajectory: set on assignment, before any phase that flies it."""
+        return _required(self._station_curve, "the subtask's trajectory")
 
     def _fix_fresh(self, now_s: float) -> bool:
         return self._own is not None and now_s - self._own.t_s <= STALE_FIX_S
@@ -823,7 +837,7 @@ class AtaMachine:
         """
         if not (math.isfinite(front_m) and math.isfinite(behind_m)) or self._own is None:
             return 0.0
-        current = self.plan
+        current = self._planned()
         length = current.curve.length_m
         n = round(2.0 * length / (front_m + behind_m))
         if n < 2:
@@ -839,7 +853,7 @@ class AtaMachine:
         A high gain removes the chatter and the long-wave error fast; a low one lets less
         radar noise through into the spacing that the n estimate then measures.
         """
-        current = self.plan
+        current = self._planned()
         progress = (now_s - current.t_polish_s) / max(1e-9, current.t_check_s - current.t_polish_s)
         progress = min(1.0, max(0.0, progress))
         spans = math.isfinite(self._filters[2].gap_m) and math.isfinite(self._filters[3].gap_m)
@@ -847,12 +861,13 @@ class AtaMachine:
         return self.mission.ata.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
 
     def _slot_s(self, now_s: float) -> float:
-        return self._train.slot_s(self._station_curve, self.rank, now_s)
+        return _required(self._train, "the station train").slot_s(self._station_curve_now(), self.rank, now_s)
 
     def _slot_error_m(self, now_s: float) -> tuple[float, float]:
-        own = self._own
-        s_m, cross_m = self._locate(self._station_curve, own.x_m, own.y_m)
-        return self._station_curve.signed_distance_m(s_m, self._slot_s(now_s)), cross_m
+        own = _required(self._own, "the own fix")
+        station_curve = self._station_curve_now()
+        s_m, cross_m = self._locate(station_curve, own.x_m, own.y_m)
+        return station_curve.signed_distance_m(s_m, self._slot_s(now_s)), cross_m
 
     def _slot_speed(self, now_s: float) -> float:
         vehicle = self.mission.vehicle
@@ -865,6 +880,17 @@ class AtaMachine:
             return False
         along, cross = self._slot_error_m(now_s)
         return abs(along) < STATION_TOLERANCE_M and abs(cross) < STATION_TOLERANCE_M
+
+
+def _required(value: _T | None, what: str) -> _T:
+    """``value``, which the phase being run guarantees; a clear core failure should it be missing.
+
+    The driver turns any exception of the core into a hand-back to the pilot, so a broken
+    guarantee ends the run cleanly instead of steering on a half-set state.
+    """
+    if value is None:
+        raise RuntimeError(f"{what} is not set in this phase")
+    return value
 
 
 def _on_track(own: OwnState) -> OwnState:

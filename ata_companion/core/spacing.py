@@ -266,6 +266,10 @@ class _MeanGap:
         return sum(self.counts)
 
 
+SPAN_COVERAGE = 0.9
+"""The span measures d_n when it was measured on at least this share of the window's scans."""
+
+
 @dataclass(slots=True)
 class CountEstimator:
     """Accumulates the mean gap d_n over the measuring window (raw, so unbiased).
@@ -283,8 +287,6 @@ class CountEstimator:
     independent scan to scan, but the gaps themselves wander over seconds, and block means
     see both without assuming either.
     """
-
-    SPAN_COVERAGE = 0.9
 
     curve_length_m: float
     window_start_s: float
@@ -340,7 +342,7 @@ class CountEstimator:
             return CountEstimate(None, self.curve_length_m / pair_mean, False,
                                  f"gap {pair_mean:.1f} m too close to radar range", curve_too_long=True)
         span = self._span
-        use = span if span.total >= self.SPAN_COVERAGE * total and min(span.counts) > 0 else pair
+        use = span if span.total >= SPAN_COVERAGE * total and min(span.counts) > 0 else pair
         mean = sum(use.sums) / use.total
         raw = self.curve_length_m / mean
         block_means = [b[0] / b[1] for b in use.blocks.values()]
