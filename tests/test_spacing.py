@@ -175,6 +175,28 @@ def test_count_estimator_abstains_when_the_gap_nears_radar_range() -> None:
     assert not result.trusted and "radar range" in result.reason
 
 
+def test_count_estimator_abstains_where_its_gaps_ahead_and_behind_differ() -> None:
+    """Unequal spacing: steady gaps give a sure local n that is not L / n; the difference says so.
+
+    Eight aircraft on 718 m, half the ring at 79 m gaps and half at 100 m (the spacing a wind
+    the windows were not planned for left): the aircraft between the two halves sees 100 m
+    ahead and 79 m behind, a mean that happens to give 8, but it must not decide on it, since
+    its neighbours in either half count 9 and 7 just as surely. Its abstention is what makes
+    the check fail. The same aircraft with equal noisy gaps decides.
+    """
+    rng = np.random.default_rng(3)
+    between = CountEstimator(718.0, 0.0, 40.0)
+    equal = CountEstimator(718.0, 0.0, 40.0)
+    for k in range(400):
+        noise = 3.0 * rng.standard_normal(2)
+        between.add(k * 0.1, 100.0 + noise[0], 79.0 + noise[1])
+        equal.add(k * 0.1, 89.75 + noise[0], 89.75 + noise[1])
+    by_between, by_equal = between.estimate(max_gap_m=142.0), equal.estimate(max_gap_m=142.0)
+    assert abs(by_between.raw - 8.0) < 0.1 and not by_between.trusted
+    assert "spacing not equal" in by_between.reason
+    assert by_equal.trusted and by_equal.n == 8
+
+
 def _noisy_ring_scans(estimator: CountEstimator, gap_m: float, sigma_m: float, span_seen: float, seed: int) -> None:
     """900 scans of a perfectly spaced ring through a radar of range noise ``sigma_m``."""
     rng = np.random.default_rng(seed)

@@ -283,6 +283,8 @@ class CountEstimator:
     The window is split in halves: an estimate that rounds differently in its two halves is
     not stable, and one whose distance to the nearest integer plus four standard errors
     reaches 0.5 is not sure; both make the aircraft abstain (Step 4 turns that into a retry).
+    Nor is one whose gaps ahead and behind differ on the window's mean (``_unequal_m``): the
+    spacing is not equal there, so L / n need not be the local gap.
     The standard error comes from batch means over blocks of ``block_s``: radar noise is
     independent scan to scan, but the gaps themselves wander over seconds, and block means
     see both without assuming either.
@@ -296,11 +298,13 @@ class CountEstimator:
     alone: int = 0  # scans of ``missing`` on which neither neighbour was seen
     _pair: _MeanGap = field(init=False)
     _span: _MeanGap = field(init=False)
+    _skew: _MeanGap = field(init=False)
 
     def __post_init__(self) -> None:
         mid_s = 0.5 * (self.window_start_s + self.window_end_s)
         self._pair = _MeanGap(self.window_start_s, mid_s, self.block_s)
         self._span = _MeanGap(self.window_start_s, mid_s, self.block_s)
+        self._skew = _MeanGap(self.window_start_s, mid_s, self.block_s)
 
     def add(self, t_s: float, gap_front_m: float, gap_behind_m: float,
             span_front_m: float = math.inf, span_behind_m: float = math.inf, alone: bool = False) -> None:
@@ -315,6 +319,7 @@ class CountEstimator:
             self.alone += alone
             return
         self._pair.add(t_s, 0.5 * (gap_front_m + gap_behind_m))
+        self._skew.add(t_s, gap_front_m - gap_behind_m)
         if math.isfinite(span_front_m) and math.isfinite(span_behind_m):
             self._span.add(t_s, 0.25 * (span_front_m + span_behind_m))
 
@@ -362,4 +367,29 @@ class CountEstimator:
         if distance > 0.3 or distance + 4.0 * standard_error >= 0.5:
             return CountEstimate(None, raw, False, f"n = {raw:.2f} +- {standard_error:.2f} ({basis}) not clearly an integer",
                                  standard_error, basis)
+        unequal_m = self._unequal_m()
+        if distance + 4.0 * standard_error + raw * unequal_m / (2.0 * pair_mean) >= 0.5:
+            return CountEstimate(None, raw, False, f"gaps ahead and behind differ by {unequal_m:.1f} m beyond their noise: "
+                                 f"spacing not equal, n = {raw:.2f} not sure", standard_error, basis)
         return CountEstimate(n, raw, True, f"n = {raw:.3f} +- {standard_error:.3f} ({basis})", standard_error, basis)
+
+    def _unequal_m(self) -> float:
+        """How much the window's mean gaps ahead and behind differ beyond twice their standard error.
+
+        The count assumes Step 3 equalised the spacing; where it has not (a short window, a
+        wind the windows were not planned for), the gaps round the curve differ, and each
+        aircraft's own gaps can be steady, so its n is sure, and wrong: L / n is the fleet's
+        mean gap, not this aircraft's. Where the gaps change round the curve, they differ
+        ahead and behind somewhere, so those aircraft count the difference against their
+        margin (its half is how far the local mean may stand from the fleet's), abstain,
+        and the check sends the fleet round again. Only the difference the noise cannot
+        explain counts (block means, as for n).
+        """
+        skew = self._skew
+        block_means = [b[0] / b[1] for b in skew.blocks.values()]
+        if len(block_means) < 2:
+            return 0.0
+        mean_m = sum(skew.sums) / skew.total
+        block_mean = sum(block_means) / len(block_means)
+        variance = sum((m - block_mean) ** 2 for m in block_means) / (len(block_means) - 1)
+        return max(0.0, abs(mean_m) - 2.0 * math.sqrt(variance / len(block_means)))
