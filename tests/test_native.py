@@ -73,6 +73,17 @@ def test_native_with_a_dask_scheduler_is_refused_before_anything_is_built(capsys
     assert code == 2 and "--native" in err and "Dask" in err and "Traceback" not in err
 
 
+def test_a_campaign_whose_build_fails_says_why_without_a_traceback(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    def no_compiler(**_: object) -> Path:
+        raise native.NativeBuildError("mypyc failed (exit 1); its last lines:\nerror: command 'gcc' failed")
+
+    monkeypatch.setattr(native, "ensure_built", no_compiler)
+    code = main(["campaign", "--native", "--config", str(TINY), "--sizes", "4", "--seeds", "1", "--noise", "off"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--native: mypyc failed" in err and "gcc" in err and "Traceback" not in err
+
+
 def test_a_failed_build_says_why(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("mypyc")
     with pytest.raises(native.NativeBuildError, match="mypyc failed"):
