@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -136,3 +137,14 @@ def test_the_export_command_reports_a_bad_mission_in_one_line(tmp_path: Path) ->
     assert done.returncode == 2 and done.stdout == ""
     (line,) = done.stderr.splitlines()
     assert line.startswith("ata-companion: error: area.kml: cannot read ") and "missing.kml" in line
+
+
+def test_the_area_typed_in_degrees_is_exported_as_typed() -> None:
+    """No float noise from the round trip through metres: the vertex reads as the mission file's."""
+    mission = load_mission(MISSIONS["monterey_bay"])
+    typed = [tuple(vertex) for vertex in mission.document["area"]["latlon_deg"]]
+    area = mission_outlines(mission)[0]
+    assert area.name == "area" and list(area.latlon_deg)[:len(typed)] == typed
+    for fmt in ("geojson", "plan", "kml"):
+        text = export_mission(mission, fmt)
+        assert "36.780988" in text and not re.search(r"\d\.\d{9,}", text), fmt

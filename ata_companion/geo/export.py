@@ -28,6 +28,11 @@ if TYPE_CHECKING:
 
 EXPORT_FORMATS = ("plan", "geojson", "kml")
 
+DECIMALS = 8
+"""Degrees are written to 8 decimals, about a millimetre: the round trip through East-North
+metres leaves float noise in the last digits (36.780988000000015), which a map cannot show
+and an operator comparing a vertex with the one typed in should not have to read past."""
+
 
 def export_mission(mission: Mission, fmt: str) -> str:
     """The mission as the text of a ``.plan``, GeoJSON or KML file (``fmt``)."""
@@ -53,7 +58,8 @@ def mission_outlines(mission: Mission) -> list[Outline]:
     origin = mission.origin
 
     def degrees(points_m: Sequence[Sequence[float]]) -> tuple[tuple[float, float], ...]:
-        return tuple(latlon_of_enu(points_m, origin.lat_deg, origin.lon_deg, origin.alt_m))
+        latlon = latlon_of_enu(points_m, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        return tuple((round(lat, DECIMALS), round(lon, DECIMALS)) for lat, lon in latlon)
 
     outlines = [Outline("area", "area", degrees(spec.area_m), f"mission area of {spec.name}")]
     iterations_of: dict[float, list[int]] = {}
