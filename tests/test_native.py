@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import sysconfig
 from pathlib import Path
 from typing import Any
 
@@ -91,9 +92,16 @@ def test_a_failed_build_says_why(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     assert [p.name for p in tmp_path.iterdir()] == []  # no half-made build left behind
 
 
+def _needs_a_c_compiler() -> None:
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        pytest.skip(f"no C compiler ({compiler}) to build the compiled copy with")
+
+
 @pytest.mark.slow
 def test_compiled_workers_give_the_interpreted_results_run_for_run(tmp_path: Path) -> None:
     pytest.importorskip("mypyc")
+    _needs_a_c_compiler()
     build = native.ensure_built(SMALL_BUILD, 0, tmp_path)
     assert native.ensure_built(SMALL_BUILD, 0, tmp_path) == build  # cached: built once
     for module in SMALL_BUILD:
