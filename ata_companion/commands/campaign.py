@@ -2,7 +2,8 @@
 
 Each run is one lockstep simulation (deterministic for its job) over a grid of fleet sizes,
 seeds, fault axes (``--faults none,sensors,sensors+wind``) and noise settings. Runs go to a
-local process pool (``--jobs``) or an existing Dask cluster (``--scheduler``); ``--out`` keeps
+local process pool (``--jobs``; ``--native``: on a compiled copy of the same source, see
+``campaign.native``) or an existing Dask cluster (``--scheduler``); ``--out`` keeps
 every finished run, so a rerun with the same file goes on where the last one stopped. The
 table (stdout, and ``--report DIR`` with CSV and plots) counts each outcome with its
 one-sided 95 % Clopper-Pearson bounds, silent wrong allocations loudest. The work is in the
@@ -64,13 +65,13 @@ def run(args: argparse.Namespace) -> int:
     axes = parse_axes(args.faults)
     if args.jobs < 1:
         raise ConfigError("--jobs", "must be at least 1", args.jobs)
+    if args.native and args.scheduler:
+        raise ConfigError("--native", "compiles for this machine's processes only; a Dask worker runs its own install")
     for n in sizes:  # fail fast, here, on a world the mission cannot build (not in a worker)
         lockstep.make_world(mission, n, seeds[0])
     jobs = make_jobs(mission, sizes, seeds, [axis.name for axis in axes], NOISE_MODES[args.noise])
     finished = read_finished(args.out) if args.out else {}
     resumed = [finished[job.key] for job in jobs if job.key in finished]
-    if args.native and args.scheduler:
-        raise ConfigError("--native", "compiles for this machine's processes only; a Dask worker runs its own install")
     built = _native_build() if args.native else None
     results_file = ResultsFile(args.out) if args.out else None
     try:
