@@ -8,6 +8,8 @@ import io
 import json
 import math
 import pickle
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -353,3 +355,27 @@ def test_dask_gives_the_local_results_run_for_run(tiny_flown: Mission) -> None:
         return {k: v for k, v in summary.items() if k != "wall_s"}
 
     assert [without_wall(s) for s in on_dask.results] == [without_wall(s) for s in here.results]
+
+
+@pytest.mark.slow
+def test_a_killed_campaign_stops_its_workers(tmp_path: Path) -> None:
+    """SIGTERM ends the campaign as Ctrl-C does: its pool's workers go too, none left flying."""
+    children_of = Path("/proc/self/task")
+    if not children_of.exists():
+        pytest.skip("needs /proc to find the workers")
+    out = tmp_path / "runs.jsonl"
+    campaign = subprocess.Popen(
+        [sys.executable, "-m", "ata_companion", "campaign", "--config", str(TINY), "--sizes", "4",
+         "--seeds", "1-400", "--noise", "off", "--jobs", "2", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120.0
+    while not (out.exists() and out.read_text().count("\n") >= 2) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = [int(pid) for task in Path(f"/proc/{campaign.pid}/task").iterdir()
+               for pid in (task / "children").read_text().split()]
+    assert len(workers) == 2
+    campaign.terminate()
+    assert campaign.wait(timeout=60) == 130
+    still = [pid for pid in workers if Path(f"/proc/{pid}").exists()
+             and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()]
+    assert still == []

@@ -14,6 +14,7 @@ from __future__ import annotations
 import concurrent.futures
 import multiprocessing
 import re
+import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -71,11 +72,11 @@ class LocalExecutor:
         self.description = f"{self.workers} local {kind}process{'es' if self.workers > 1 else ''}"
         self._path_entry = str(native) if native is not None else None
         if self._path_entry is None:
-            self._pool = concurrent.futures.ProcessPoolExecutor(max_workers=self.workers)
+            self._pool = concurrent.futures.ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_signals)
         else:
             sys.path.insert(0, self._path_entry)
             self._pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+                max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_signals)
 
     def run_unordered(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[Finished]:
         futures = {self._pool.submit(fn, job): job for job in jobs}
@@ -103,6 +104,11 @@ class LocalExecutor:
         if self._path_entry is not None and self._path_entry in sys.path:
             sys.path.remove(self._path_entry)
         self._path_entry = None
+
+
+def _worker_signals() -> None:
+    """A worker dies on SIGTERM (``abandon``'s terminate), whatever handler a forked one inherited."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 class DaskExecutor:

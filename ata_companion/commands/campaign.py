@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -74,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     resumed = [finished[job.key] for job in jobs if job.key in finished]
     built = _native_build() if args.native else None
     results_file = ResultsFile(args.out) if args.out else None
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)  # a kill ends the workers too, as Ctrl-C does
     try:
         executor = make_executor(args.scheduler, args.jobs, built)
         try:
@@ -101,3 +103,12 @@ def _native_build() -> Path:
         return native.ensure_built(say=lambda message: print(message, file=sys.stderr, flush=True))
     except native.NativeBuildError as exc:
         raise ConfigError("--native", str(exc)) from None
+
+
+def _stop_on_sigterm(signum: int, frame: object) -> None:
+    """SIGTERM (``kill``, a batch system's end of job) stops the campaign as Ctrl-C does.
+
+    Without it the process died at once and left its pool's workers flying the runs they had
+    been handed, with nobody to collect them.
+    """
+    raise KeyboardInterrupt
