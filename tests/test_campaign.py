@@ -375,7 +375,7 @@ def test_a_killed_campaign_stops_its_workers(tmp_path: Path) -> None:
                for pid in (task / "children").read_text().split()]
     assert len(workers) == 2
     campaign.terminate()
-    assert campaign.wait(timeout=60) == 130
+    assert campaign.wait(timeout=60) == 143
     still = [pid for pid in workers if Path(f"/proc/{pid}").exists()
              and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()]
     assert still == []

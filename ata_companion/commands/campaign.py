@@ -106,9 +106,9 @@ def _native_build() -> Path:
 
 
 def _stop_on_sigterm(signum: int, frame: object) -> None:
-    """SIGTERM (``kill``, a batch system's end of job) stops the campaign as Ctrl-C does.
+    """SIGTERM (``kill``, a batch system's end of job) stops the campaign as Ctrl-C does, exit 143.
 
     Without it the process died at once and left its pool's workers flying the runs they had
     been handed, with nobody to collect them.
     """
-    raise KeyboardInterrupt
+    raise SystemExit(128 + signal.SIGTERM)
