@@ -265,6 +265,19 @@ class _MeanGap:
     def total(self) -> int:
         return sum(self.counts)
 
+    def mean_m(self) -> float:
+        """The window's mean of the samples."""
+        return sum(self.sums) / self.total
+
+    def standard_error_m(self) -> float:
+        """The standard error of :meth:`mean_m` from the spread of the block means (nan below two blocks)."""
+        block_means = [b[0] / b[1] for b in self.blocks.values()]
+        if len(block_means) < 2:
+            return math.nan
+        block_mean = sum(block_means) / len(block_means)
+        variance = sum((m - block_mean) ** 2 for m in block_means) / (len(block_means) - 1)
+        return math.sqrt(variance / len(block_means))
+
 
 SPAN_COVERAGE = 0.9
 """The span measures d_n when it was measured on at least this share of the window's scans."""
@@ -342,20 +355,17 @@ class CountEstimator:
             return CountEstimate(None, None, False, "no neighbour pair seen in a half of the window", curve_too_long=too_long)
         if self.missing > total:
             return CountEstimate(None, None, False, f"a neighbour was missing in {self.missing} scans", curve_too_long=too_long)
-        pair_mean = sum(pair.sums) / total
+        pair_mean = pair.mean_m()
         if pair_mean > max_gap_m:
             return CountEstimate(None, self.curve_length_m / pair_mean, False,
                                  f"gap {pair_mean:.1f} m too close to radar range", curve_too_long=True)
         span = self._span
         use = span if span.total >= SPAN_COVERAGE * total and min(span.counts) > 0 else pair
-        mean = sum(use.sums) / use.total
+        mean = use.mean_m()
         raw = self.curve_length_m / mean
-        block_means = [b[0] / b[1] for b in use.blocks.values()]
-        if len(block_means) < 4:
-            return CountEstimate(None, raw, False, f"only {len(block_means)} blocks of samples")
-        block_mean = sum(block_means) / len(block_means)
-        variance = sum((m - block_mean) ** 2 for m in block_means) / (len(block_means) - 1)
-        standard_error = raw * math.sqrt(variance / len(block_means)) / mean
+        if len(use.blocks) < 4:
+            return CountEstimate(None, raw, False, f"only {len(use.blocks)} blocks of samples")
+        standard_error = raw * use.standard_error_m() / mean
         halves = [self.curve_length_m / (use.sums[h] / use.counts[h]) for h in (0, 1)]
         n = round(raw)
         if n < 2:
@@ -386,10 +396,6 @@ class CountEstimator:
         explain counts (block means, as for n).
         """
         skew = self._skew
-        block_means = [b[0] / b[1] for b in skew.blocks.values()]
-        if len(block_means) < 2:
+        if len(skew.blocks) < 2:
             return 0.0
-        mean_m = sum(skew.sums) / skew.total
-        block_mean = sum(block_means) / len(block_means)
-        variance = sum((m - block_mean) ** 2 for m in block_means) / (len(block_means) - 1)
-        return max(0.0, abs(mean_m) - 2.0 * math.sqrt(variance / len(block_means)))
+        return max(0.0, abs(skew.mean_m()) - 2.0 * skew.standard_error_m())
