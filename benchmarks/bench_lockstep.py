@@ -23,6 +23,7 @@ import sys
 import time
 
 from ata_companion import lockstep
+from ata_companion.campaign import native
 from ata_companion.core import machine
 from ata_companion.mission import Mission, load_mission
 
@@ -46,11 +47,11 @@ def main() -> None:
                         help="cap on vehicles x simulated seconds per run")
     parser.add_argument("--native", action="store_true", help="measure the mypyc-compiled copy (the native extra)")
     args = parser.parse_args()
-    if args.native and not machine.__file__.endswith((".so", ".pyd")):
+    if args.native and not native.is_compiled(machine.__file__):
         _run_compiled()
     mission = load_mission(None)
     per_aircraft_us: dict[int, tuple[float, float]] = {}
-    print(f"core: {'compiled' if machine.__file__.endswith(('.so', '.pyd')) else 'interpreted'} ({machine.__file__})")
+    print(f"core: {'compiled' if native.is_compiled(machine.__file__) else 'interpreted'} ({machine.__file__})")
     print(f"built-in mission, medians of {args.repeat} runs (seeds 1-{args.repeat}), CPU = time.process_time")
     print(f"{'n':>5} {'sim s':>6} {'CPU s':>7} {'sim s / CPU s':>14} {'us CPU per aircraft per sim s':>30}")
     for vehicles in (int(v) for v in args.sizes.split(",")):
@@ -65,13 +66,10 @@ def main() -> None:
 
 def _run_compiled() -> None:
     """This benchmark again, in a process that imports the compiled build first; never returns."""
-    from ata_companion.campaign import native
-
     build = native.ensure_built(say=lambda message: print(message, flush=True))
     boot = f"import runpy, sys; sys.path.insert(0, {str(build)!r}); sys.argv = {sys.argv!r}; " \
            f"runpy.run_path({__file__!r}, run_name='__main__')"
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    os.execve(sys.executable, [sys.executable, "-c", boot], env)
+    os.execve(sys.executable, [sys.executable, "-c", boot], native.child_environment())
 
 
 if __name__ == "__main__":

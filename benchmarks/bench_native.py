@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -29,6 +28,7 @@ if {path!r}:
     sys.path.insert(0, {path!r})
 import hashlib, json, time
 from ata_companion import lockstep
+from ata_companion.campaign.native import is_compiled
 from ata_companion.core import machine
 from ata_companion.mission import load_mission
 from sitl.faults import parse_faults
@@ -41,15 +41,14 @@ summary = dict(run.summary)
 summary.pop("wall_s")
 digest = hashlib.sha256(json.dumps([summary, run.events], sort_keys=True, default=str).encode()).hexdigest()
 print(json.dumps({{"cpu_s": cpu_s, "digest": digest, "t_end_s": summary["t_end_s"],
-                  "outcome": summary["outcome"], "compiled": machine.__file__.endswith((".so", ".pyd"))}}))
+                  "outcome": summary["outcome"], "compiled": is_compiled(machine.__file__)}}))
 """
 
 
 def fly(path: str, config: str | None, vehicles: int, seed: int, faults: str) -> dict:
     """One whole run in a fresh process: interpreted (``path`` empty) or from the build at ``path``."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     script = CHILD.format(path=path, config=config, vehicles=vehicles, seed=seed, faults=faults)
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=native.child_environment(), check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 

@@ -102,18 +102,32 @@ def source_digest(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OP
 
 def build_path(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT_LEVEL, root: Path | None = None) -> Path:
     """Where the build of this source goes (whether or not it exists yet)."""
-    tag = sys.implementation.cache_tag
-    return (root or cache_root()) / f"{tag}-{source_digest(modules, opt_level)[:20]}"
+    return _path_for(source_digest(modules, opt_level), root)
+
+
+def _path_for(digest: str, root: Path | None) -> Path:
+    return (root or cache_root()) / f"{sys.implementation.cache_tag}-{digest[:20]}"
 
 
 def is_built(path: Path) -> bool:
     return (path / COMPLETE).is_file()
 
 
+def is_compiled(module_path: str) -> bool:
+    """Whether a module's file (its ``__file__``) is a compiled extension."""
+    return Path(module_path).suffix in (".so", ".pyd")
+
+
+def child_environment() -> dict[str, str]:
+    """This process's environment for a child whose path is set explicitly: no ``PYTHONPATH`` to override it."""
+    return {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+
+
 def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT_LEVEL, root: Path | None = None,
                  say: Callable[[str], None] = lambda message: None) -> Path:
     """The build of the source this process runs: the cached one, or a new one built now."""
-    final = build_path(modules, opt_level, root)
+    digest = source_digest(modules, opt_level)
+    final = _path_for(digest, root)
     if is_built(final):
         return final
     if importlib.util.find_spec("mypyc") is None:
@@ -128,7 +142,7 @@ def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT
         say(f"native: compiling {len(modules)} modules with mypyc (opt level {opt_level}) into {final}")
         _compile(work, modules, opt_level)
         shutil.rmtree(work / "build", ignore_errors=True)
-        (work / COMPLETE).write_text(f"{source_digest(modules, opt_level)}\n")
+        (work / COMPLETE).write_text(f"{digest}\n")
         try:
             os.replace(work, final)
         except OSError:  # another campaign finished the same build first: keep that one
@@ -142,8 +156,7 @@ def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT
 
 def _compile(work: Path, modules: Sequence[str], opt_level: int) -> None:
     command = [sys.executable, "-m", "mypyc", "--ignore-missing-imports", "--follow-imports=silent", *modules]
-    env = {**os.environ, "MYPYC_OPT_LEVEL": str(opt_level)}
-    env.pop("PYTHONPATH", None)
+    env = {**child_environment(), "MYPYC_OPT_LEVEL": str(opt_level)}
     done = subprocess.run(command, cwd=work, env=env, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         tail = "\n".join((done.stdout + done.stderr).strip().splitlines()[-LOG_LINES:])
@@ -156,9 +169,9 @@ def _check_compiled(path: Path, modules: Sequence[str]) -> None:
     probe = f"import importlib, sys; sys.path.insert(0, {str(path)!r}); " \
             f"print('\\n'.join(importlib.import_module(n).__file__ for n in {names!r}))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=False,
-                          env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+                          env=child_environment())
     files = done.stdout.split()
-    if done.returncode != 0 or len(files) != len(names) or not all(Path(f).suffix in (".so", ".pyd") for f in files):
+    if done.returncode != 0 or len(files) != len(names) or not all(is_compiled(f) for f in files):
         raise NativeBuildError(f"the build in {path} does not import as compiled modules: {(done.stdout + done.stderr).strip()[-500:]}")
 
 
