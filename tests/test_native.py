@@ -23,17 +23,8 @@ SMALL_BUILD = ("ata_companion/core/allocation.py", "ata_companion/core/watch.py"
 """Two small modules every run uses, at opt level 0: the whole mechanism in seconds of compiling."""
 
 
-def _copy_packages(tmp_path: Path) -> list[Path]:
-    copies = []
-    for package in native.PACKAGES:
-        copy = tmp_path / package.name
-        shutil.copytree(package, copy, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
-        copies.append(copy)
-    return copies
-
-
 def test_a_build_is_named_by_every_source_file_so_an_edit_is_never_run_stale(tmp_path: Path) -> None:
-    packages = _copy_packages(tmp_path)
+    packages = native.copy_sources(tmp_path)
     before = native.source_digest(packages=packages)
     assert native.source_digest(packages=packages) == before
     assert native.source_digest(packages=packages) == native.source_digest()  # a copy is the same source

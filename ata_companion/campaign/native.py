@@ -136,9 +136,7 @@ def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT
     work = final.parent / f".{final.name}.{os.getpid()}"
     shutil.rmtree(work, ignore_errors=True)
     try:
-        for package in PACKAGES:
-            shutil.copytree(package, work / package.name, symlinks=False,
-                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.pyd"))
+        copy_sources(work)
         say(f"native: compiling {len(modules)} modules with mypyc (opt level {opt_level}) into {final}")
         _compile(work, modules, opt_level)
         shutil.rmtree(work / "build", ignore_errors=True)
@@ -152,6 +150,16 @@ def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT
         shutil.rmtree(work, ignore_errors=True)
     _check_compiled(final, modules)
     return final
+
+
+def copy_sources(destination: Path) -> list[Path]:
+    """Copy every package a build holds into ``destination`` (links followed), as the digest reads them."""
+    copies = []
+    for package in PACKAGES:
+        copy = destination / package.name
+        shutil.copytree(package, copy, symlinks=False, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.pyd"))
+        copies.append(copy)
+    return copies
 
 
 def _compile(work: Path, modules: Sequence[str], opt_level: int) -> None:
