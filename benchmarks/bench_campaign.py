@@ -22,7 +22,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from ata_companion.campaign.executors import Executor, LocalExecutor, make_executor
+from ata_companion.campaign.executors import DaskExecutor, Executor, LocalExecutor
 from ata_companion.campaign.jobs import Job, make_jobs
 from ata_companion.campaign.runner import run_campaign
 from ata_companion.mission import load_mission
@@ -58,7 +58,7 @@ def main() -> None:
     passes: dict[str, list[tuple[float, float]]] = {"local": [], "dask": []}
     with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         local = LocalExecutor(args.workers)
-        dask = make_executor(cluster.scheduler_address, args.workers)
+        dask = DaskExecutor(cluster.scheduler_address)
         try:
             for executor in (local, dask):  # warm-up: the workers' imports and mission parse
                 run_campaign(jobs[: args.workers], executor)

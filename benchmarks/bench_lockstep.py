@@ -23,7 +23,7 @@ import sys
 import time
 
 from ata_companion import lockstep
-from ata_companion.campaign import native
+from ata_companion.campaign import identity, native
 from ata_companion.core import machine
 from ata_companion.mission import Mission, load_mission
 
@@ -47,11 +47,11 @@ def main() -> None:
                         help="cap on vehicles x simulated seconds per run")
     parser.add_argument("--native", action="store_true", help="measure the mypyc-compiled copy (the native extra)")
     args = parser.parse_args()
-    if args.native and not native.is_compiled(machine.__file__):
+    if args.native and not identity.is_compiled(machine.__file__):
         _run_compiled()
     mission = load_mission(None)
     per_aircraft_us: dict[int, tuple[float, float]] = {}
-    print(f"core: {'compiled' if native.is_compiled(machine.__file__) else 'interpreted'} ({machine.__file__})")
+    print(f"core: {'compiled' if identity.is_compiled(machine.__file__) else 'interpreted'} ({machine.__file__})")
     print(f"built-in mission, medians of {args.repeat} runs (seeds 1-{args.repeat}), CPU = time.process_time")
     print(f"{'n':>5} {'sim s':>6} {'CPU s':>7} {'sim s / CPU s':>14} {'us CPU per aircraft per sim s':>30}")
     for vehicles in (int(v) for v in args.sizes.split(",")):

@@ -28,7 +28,7 @@ if {path!r}:
     sys.path.insert(0, {path!r})
 import hashlib, json, time
 from ata_companion import lockstep
-from ata_companion.campaign.native import is_compiled
+from ata_companion.campaign.identity import is_compiled
 from ata_companion.core import machine
 from ata_companion.mission import load_mission
 from sitl.faults import parse_faults

@@ -4,6 +4,7 @@ the command line, and the Dask executor giving the local executor's results run 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -18,10 +19,10 @@ from typing import Any
 
 import pytest
 
-from ata_companion.campaign import plots, table
+from ata_companion.campaign import identity, native, plots, table
 from ata_companion.campaign.axes import parse_axes, parse_numbers
-from ata_companion.campaign.executors import Finished, LocalExecutor, make_executor
-from ata_companion.campaign.jobs import Job, make_jobs, run_key
+from ata_companion.campaign.executors import DaskExecutor, Finished, LocalExecutor
+from ata_companion.campaign.jobs import Job, make_jobs, run_job, run_key
 from ata_companion.campaign.progress import CampaignProgress, format_duration
 from ata_companion.campaign.runner import run_campaign
 from ata_companion.campaign.stats import rate
@@ -262,6 +263,24 @@ def test_a_job_carries_its_mission_and_hint_in_the_document(tiny_flown: Mission)
     assert hinted.spec.ata.fleet_size_hint is None and tiny_flown.spec.ata.fleet_size_hint == 4
 
 
+def test_a_worker_on_other_code_refuses_the_job_before_it_flies(tiny_flown: Mission) -> None:
+    """A run flown on other code would be mixed into the table without a word: it is refused instead."""
+    (job,) = make_jobs(tiny_flown, [4], [1], ["none"], (False,))
+    assert job.code == identity.code_digest() and job.campaign_block()["code"] == job.code[:identity.SHORT]
+    with pytest.raises(identity.CodeMismatch, match=r"runs other code \(digest [0-9a-f]{16}, the campaign's 0{16}\)"):
+        run_job(dataclasses.replace(job, code="0" * 64))
+    with pytest.raises(identity.CodeMismatch, match=r"interpreted package where --native asked.*--build-native"):
+        run_job(dataclasses.replace(job, native=True))  # this process runs the source, not a build
+
+
+def test_the_code_digest_reads_every_file_of_both_packages(tmp_path: Path) -> None:
+    packages = native.copy_sources(tmp_path)
+    assert identity.files_digest(packages) == identity.code_digest()  # a copy is the same code
+    station = packages[1] / "world.py"
+    station.write_text(station.read_text() + "# edited\n")
+    assert identity.files_digest(packages) != identity.code_digest()
+
+
 # -- progress -------------------------------------------------------------------------------
 
 
@@ -312,11 +331,18 @@ def test_a_campaign_writes_its_file_and_report_and_resumes(tmp_path: Path, capsy
     assert sorted(p.name for p in report.iterdir()) == sorted(
         ["table.md", "table.csv", "runs.jsonl", *plots.FILES])
     assert all((report / name).stat().st_size > 10_000 for name in plots.FILES)
+    assert summary["campaign"]["code"] == identity.code_digest()[:identity.SHORT]
     assert main(argv) == 0  # everything is in --out: nothing flies
     second = capsys.readouterr()
     assert "1 runs on 1 local process, 1 already in --out" in second.err
-    assert "1/1 runs" not in second.err
+    assert "1/1 runs" not in second.err and "other code" not in second.err
     assert second.out == first.out
+    summary["campaign"]["code"] = "0123456789abcdef"  # as if an earlier version had flown it
+    out.write_text(json.dumps(summary) + "\n", encoding="utf-8")
+    assert main(argv) == 0
+    third = capsys.readouterr()
+    assert "1 of the 1 runs already in --out were flown by other code" in third.err
+    assert "1 by 0123456789abcdef" in third.err and "1/1 runs" not in third.err
 
 
 def test_abandon_stops_a_run_in_flight_instead_of_waiting() -> None:
@@ -332,6 +358,27 @@ def test_abandon_stops_a_run_in_flight_instead_of_waiting() -> None:
 # -- Dask -----------------------------------------------------------------------------------
 
 
+def test_dask_workers_on_other_code_or_interpreted_under_native_refuse_the_campaign(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("distributed")
+    from distributed import LocalCluster
+
+    def no_local_build(**_: object) -> Path:
+        raise AssertionError("--native with --scheduler builds nothing here: each worker runs its own build")
+
+    monkeypatch.setattr(native, "ensure_built", no_local_build)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
+        with pytest.raises(ConfigError, match=r"1 of 1 Dask workers run other code than this campaign \(0{16}\)"):
+            DaskExecutor(cluster.scheduler_address, code="0" * 64)
+        DaskExecutor(cluster.scheduler_address).close()  # the same code, interpreted: accepted
+        code = main(["campaign", "--native", "--scheduler", cluster.scheduler_address, "--config", str(TINY),
+                     "--sizes", "4", "--seeds", "1", "--noise", "off"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "--native: 1 of 1 Dask workers run the interpreted package" in err
+    assert "PYTHONPATH=$(ata-companion campaign --build-native) dask worker" in err
+
+
 @pytest.mark.slow
 def test_dask_gives_the_local_results_run_for_run(tiny_flown: Mission) -> None:
     pytest.importorskip("distributed")
@@ -339,7 +386,7 @@ def test_dask_gives_the_local_results_run_for_run(tiny_flown: Mission) -> None:
 
     jobs = make_jobs(tiny_flown, [4], [1, 2], ["none", "clock"], (False,))[:3]  # ~3 s each
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        executor = make_executor(cluster.scheduler_address, 1)
+        executor = DaskExecutor(cluster.scheduler_address)
         try:
             on_dask = run_campaign(jobs, executor)
         finally:

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
 import sysconfig
+import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from ata_companion.campaign import native
+from ata_companion.campaign import identity, native
 from ata_companion.campaign.executors import LocalExecutor
 from ata_companion.campaign.jobs import make_jobs
 from ata_companion.campaign.runner import run_campaign
@@ -46,7 +48,7 @@ def test_the_compiled_modules_type_check(tmp_path: Path) -> None:
     done = subprocess.run(
         [sys.executable, "-m", "mypy", "--ignore-missing-imports", "--follow-imports=silent",
          "--cache-dir", str(tmp_path / "cache"), *native.COMPILED_MODULES],
-        cwd=native.PACKAGES[0].parent, capture_output=True, text=True, check=False,
+        cwd=identity.PACKAGES[0].parent, capture_output=True, text=True, check=False,
     )
     assert done.returncode == 0, done.stdout + done.stderr
 
@@ -59,10 +61,12 @@ def test_an_interrupted_build_is_never_used(tmp_path: Path) -> None:
     assert native.is_built(path)
 
 
-def test_native_with_a_dask_scheduler_is_refused_before_anything_is_built(capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(["campaign", "--native", "--scheduler", "tcp://127.0.0.1:1", "--sizes", "8", "--seeds", "1"])
-    err = capsys.readouterr().err
-    assert code == 2 and "--native" in err and "Dask" in err and "Traceback" not in err
+def test_build_native_prints_where_the_build_is(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """What a Dask worker's PYTHONPATH names: ``PYTHONPATH=$(ata-companion campaign --build-native)``."""
+    monkeypatch.setattr(native, "ensure_built", lambda **_: tmp_path / "the-build")
+    assert main(["campaign", "--build-native"]) == 0
+    assert capsys.readouterr().out == f"{tmp_path / 'the-build'}\n"
 
 
 def test_a_campaign_whose_build_fails_says_why_without_a_traceback(
@@ -103,7 +107,7 @@ def test_compiled_workers_give_the_interpreted_results_run_for_run(tmp_path: Pat
     for compiled_workers, executor in ((True, LocalExecutor(2, native=build)), (False, LocalExecutor(2))):
         try:
             outcome = run_campaign(jobs, executor)
-            (where,) = list(executor.run_unordered(native.module_file, ["ata_companion.core.allocation"]))
+            (where,) = list(executor.run_unordered(identity.module_file, ["ata_companion.core.allocation"]))
         finally:
             executor.close()
         assert where.error is None and where.result.endswith(".so") is compiled_workers, where
@@ -114,3 +118,48 @@ def test_compiled_workers_give_the_interpreted_results_run_for_run(tmp_path: Pat
     compiled, interpreted = results
     assert compiled == interpreted
     assert all(s["outcome"] == "allocated" for s in compiled)
+
+
+@pytest.mark.slow
+def test_dask_workers_started_on_the_build_fly_a_native_campaign(tmp_path: Path) -> None:
+    """The cluster path as a user starts it: a scheduler, and a worker on ``PYTHONPATH=<build>``."""
+    pytest.importorskip("mypyc")
+    distributed = pytest.importorskip("distributed")
+    _needs_a_c_compiler()
+    build = native.ensure_built(SMALL_BUILD, 0, tmp_path / "cache")
+    scheduler_file = tmp_path / "scheduler.json"
+    logs = (tmp_path / "scheduler.log").open("w"), (tmp_path / "worker.log").open("w")
+    scheduler = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--scheduler-file", str(scheduler_file),
+         "--port", "0", "--dashboard-address", "127.0.0.1:0", "--host", "127.0.0.1"],
+        env=native.child_environment(), stdout=logs[0], stderr=subprocess.STDOUT)
+    worker = None
+    try:
+        deadline = time.monotonic() + 60.0
+        while not scheduler_file.is_file() and time.monotonic() < deadline and scheduler.poll() is None:
+            time.sleep(0.2)
+        assert scheduler_file.is_file(), (tmp_path / "scheduler.log").read_text()
+        worker = subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(scheduler_file),
+             "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--host", "127.0.0.1"],
+            env={**native.child_environment(), "PYTHONPATH": str(build)}, stdout=logs[1], stderr=subprocess.STDOUT,
+            cwd=tmp_path)  # ``python -m`` puts its directory first on the path: not the source tree
+        with distributed.Client(scheduler_file=str(scheduler_file), timeout=30) as client:
+            client.wait_for_workers(1, timeout=60)
+            address = client.scheduler.address
+            (where,) = client.run(identity.module_file, "ata_companion.core.allocation").values()
+        assert where.endswith(".so") and where.startswith(str(build)), where
+        out = tmp_path / "runs.jsonl"
+        argv = ["campaign", "--native", "--scheduler", address, "--config", str(TINY), "--sizes", "4", "--seeds", "1",
+                "--noise", "off", "--out", str(out)]
+        assert main(argv) == 0
+        (summary,) = [json.loads(line) for line in out.read_text().splitlines()]
+        assert summary["outcome"] == "allocated" and summary["correct"]
+        assert summary["campaign"]["code"] == identity.code_digest()[:identity.SHORT]
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                process.terminate()
+                process.wait(timeout=30)
+        for log in logs:
+            log.close()

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from ata_companion.campaign import identity
 from ata_companion.errors import ConfigError
 
 CONNECT_TIMEOUT_S = 10.0
@@ -114,10 +115,14 @@ def _worker_signals() -> None:
 class DaskExecutor:
     """An existing Dask cluster (``dask scheduler`` + ``dask worker``s), by its scheduler's address.
 
-    Every worker needs ata-companion installed (the same version); the jobs carry their mission.
+    Every worker needs ata-companion installed, the same code as this process (``identity``):
+    the workers connected when the campaign starts are asked which code they run, and any on
+    other code (or interpreted, under ``native``) refuse the campaign before a run flies; one
+    that joins later refuses each job it is handed (``jobs.run_job``), which the campaign
+    reports as that run's error. The jobs carry their mission.
     """
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, code: str | None = None, native: bool = False) -> None:
         if not ADDRESS.match(address):
             raise ConfigError("--scheduler", "expected a scheduler address like tcp://HOST:8786", address)
         try:
@@ -130,6 +135,27 @@ class DaskExecutor:
             self._client = distributed.Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError("--scheduler", f"cannot reach the Dask scheduler: {exc}", address) from None
+        try:
+            self._check_workers(identity.code_digest() if code is None else code, native)
+        except BaseException:
+            self._client.close()
+            raise
+
+    def _check_workers(self, code: str, native: bool) -> None:
+        try:
+            identities: dict[str, tuple[str, bool]] = self._client.run(identity.worker_identity)
+        except Exception as exc:  # noqa: BLE001 - a worker without the package cannot even unpickle the question
+            raise ConfigError("--scheduler", f"cannot ask the Dask workers which code they run: {exc}") from None
+        other = sorted(worker for worker, (digest, _) in identities.items() if digest != code)
+        if other:
+            named = ", ".join(f"{worker} ({identities[worker][0][:identity.SHORT]})" for worker in other[:4])
+            raise ConfigError("--scheduler", f"{len(other)} of {len(identities)} Dask workers run other code than this "
+                              f"campaign ({code[:identity.SHORT]}): {named}; install the same ata-companion on every worker")
+        interpreted = sorted(worker for worker, (_, compiled) in identities.items() if not compiled)
+        if native and interpreted:
+            raise ConfigError("--native", f"{len(interpreted)} of {len(identities)} Dask workers run the interpreted "
+                              f"package ({', '.join(interpreted[:4])}): start each on its own machine with "
+                              f"PYTHONPATH=$({identity.BUILD_COMMAND}) dask worker ADDRESS")
 
     def run_unordered(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> Iterator[Finished]:
         futures = [self._client.submit(fn, job, pure=False) for job in jobs]
@@ -150,8 +176,3 @@ class DaskExecutor:
 
     def abandon(self) -> None:
         self.close()  # the runs in flight were cancelled when the loop over them stopped
-
-
-def make_executor(scheduler: str | None, workers: int, native: Path | None = None) -> Executor:
-    """``--scheduler ADDRESS``: that Dask cluster; otherwise ``--jobs`` local processes (compiled: ``native``)."""
-    return DaskExecutor(scheduler) if scheduler else LocalExecutor(workers, native)

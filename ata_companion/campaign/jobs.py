@@ -6,8 +6,9 @@ neither the file nor the parent's objects, and a plain mapping pickles anywhere.
 parses it again, which validates nothing new but is cheap, and is cached per process.
 
 Each finished run is its ``summary.json`` plus a ``campaign`` block naming the job
-(``key``, the mission hash, the fleet-size hint, the fault axis and the noise setting), so the
-results file alone says which runs are done (``store``).
+(``key``, the mission hash, the fleet-size hint, the fault axis, the noise setting, and the
+code that flew it: ``identity``), so the results file alone says which runs are done
+(``store``) and on what.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ata_companion import lockstep
+from ata_companion.campaign import identity
 from ata_companion.mission import Mission, parse_mission
 from sitl.faults import parse_faults
 
@@ -41,6 +43,10 @@ class Job:
     axis: str
     """The fault axis (``axes.Axis.name``): ``none`` or profiles joined by ``+``."""
     noisy: bool
+    code: str
+    """The campaign's code (``identity.code_digest``): a worker that runs other code refuses the job."""
+    native: bool = False
+    """``--native``: a worker that imports the interpreted package refuses the job."""
 
     @property
     def key(self) -> str:
@@ -54,6 +60,7 @@ class Job:
             "fleet_size_hint": self.fleet_size_hint,
             "axis": self.axis,
             "noise": "on" if self.noisy else "off",
+            "code": self.code[:identity.SHORT],
         }
 
 
@@ -61,10 +68,13 @@ def run_key(mission_hash: str, vehicles: int, seed: int, axis: str, noisy: bool)
     return f"{mission_hash[:16]}/n={vehicles}/seed={seed}/faults={axis}/noise={'on' if noisy else 'off'}"
 
 
-def make_jobs(mission: Mission, sizes: list[int], seeds: list[int], axes: list[str], noise: tuple[bool, ...]) -> list[Job]:
-    """Every run of the grid, axis by axis (so a stopped campaign has whole axes done first)."""
+def make_jobs(mission: Mission, sizes: list[int], seeds: list[int], axes: list[str], noise: tuple[bool, ...],
+              *, native: bool = False) -> list[Job]:
+    """Every run of the grid, axis by axis (so a stopped campaign has whole axes done first), on this process's code."""
+    code = identity.code_digest()
     return [
-        Job(dict(mission.document), mission.path, mission.hash_hex, mission.spec.ata.fleet_size_hint, n, seed, axis, noisy)
+        Job(dict(mission.document), mission.path, mission.hash_hex, mission.spec.ata.fleet_size_hint, n, seed, axis,
+            noisy, code, native)
         for axis in axes for noisy in noise for n in sizes for seed in seeds
     ]
 
@@ -74,7 +84,8 @@ _MISSIONS: dict[str, Mission] = {}
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Fly one job; the summary with its ``campaign`` block. Runs in a worker process."""
+    """Fly one job; the summary with its ``campaign`` block. Runs in a worker process, on the job's code only."""
+    identity.require(job.code, job.native)
     mission = _MISSIONS.get(job.mission_hash)
     if mission is None:
         mission = _MISSIONS.setdefault(job.mission_hash, parse_mission(dict(job.document), job.source))

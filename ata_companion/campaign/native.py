@@ -19,7 +19,6 @@ import the compiled package; the parent keeps the modules it has already importe
 from __future__ import annotations
 
 import hashlib
-import importlib
 import importlib.util
 import os
 import shutil
@@ -29,11 +28,7 @@ import sysconfig
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import ata_companion
-import sitl
-
-PACKAGES = (Path(ata_companion.__file__).parent, Path(sitl.__file__).parent)
-"""The trees copied into a build, from wherever this process imported them."""
+from ata_companion.campaign.identity import BUILD_MARKER, PACKAGES, files_digest, is_compiled
 
 COMPILED_MODULES = (
     "ata_companion/core/allocation.py",
@@ -59,7 +54,7 @@ relies on)."""
 OPT_LEVEL = 3
 """mypyc's C optimisation level (``MYPYC_OPT_LEVEL``); 0 builds in half the time, runs slower."""
 
-COMPLETE = "BUILD_COMPLETE"
+COMPLETE = BUILD_MARKER
 """Written last into a build: a directory without it is an interrupted build, never used."""
 
 LOG_LINES = 20
@@ -79,25 +74,11 @@ def cache_root() -> Path:
     return Path(base) / "ata-companion" / "native"
 
 
-def _source_files(root: Path) -> list[Path]:
-    """Every file a build copies from ``root``: no caches, no compiled leftovers."""
-    return sorted(
-        path for path in root.rglob("*")
-        if path.is_file() and "__pycache__" not in path.parts and path.suffix not in (".pyc", ".so", ".pyd")
-    )
-
-
 def source_digest(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT_LEVEL,
                   packages: Sequence[Path] = PACKAGES) -> str:
-    """What a build is made of, as a hex digest: every copied file's path and bytes, and how it is built."""
-    digest = hashlib.sha256()
-    digest.update(f"{sys.version}\0{sysconfig.get_platform()}\0{opt_level}\0{','.join(modules)}\0".encode())
-    for root in packages:
-        for path in _source_files(root):
-            digest.update(f"{root.name}/{path.relative_to(root).as_posix()}\0".encode())
-            digest.update(path.read_bytes())
-            digest.update(b"\0")
-    return digest.hexdigest()
+    """What a build is made of, as a hex digest: every copied file's path and bytes (``identity``), and how it is built."""
+    settings = f"{sys.version}\0{sysconfig.get_platform()}\0{opt_level}\0{','.join(modules)}\0"
+    return hashlib.sha256(settings.encode() + files_digest(packages).encode()).hexdigest()
 
 
 def build_path(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT_LEVEL, root: Path | None = None) -> Path:
@@ -111,11 +92,6 @@ def _path_for(digest: str, root: Path | None) -> Path:
 
 def is_built(path: Path) -> bool:
     return (path / COMPLETE).is_file()
-
-
-def is_compiled(module_path: str) -> bool:
-    """Whether a module's file (its ``__file__``) is a compiled extension."""
-    return Path(module_path).suffix in (".so", ".pyd")
 
 
 def child_environment() -> dict[str, str]:
@@ -181,8 +157,3 @@ def _check_compiled(path: Path, modules: Sequence[str]) -> None:
     files = done.stdout.split()
     if done.returncode != 0 or len(files) != len(names) or not all(is_compiled(f) for f in files):
         raise NativeBuildError(f"the build in {path} does not import as compiled modules: {(done.stdout + done.stderr).strip()[-500:]}")
-
-
-def module_file(name: str) -> str:
-    """Where this process imports module ``name`` from: a worker's own answer to "am I compiled?"."""
-    return str(importlib.import_module(name).__file__)

@@ -3,8 +3,10 @@
 Each run is one lockstep simulation (deterministic for its job) over a grid of fleet sizes,
 seeds, fault axes (``--faults none,sensors,sensors+wind``) and noise settings. Runs go to a
 local process pool (``--jobs``; ``--native``: on a compiled copy of the same source, see
-``campaign.native``) or an existing Dask cluster (``--scheduler``); ``--out`` keeps
-every finished run, so a rerun with the same file goes on where the last one stopped. The
+``campaign.native``) or an existing Dask cluster (``--scheduler``; with ``--native`` each
+worker runs the copy it built, ``--build-native``); every worker must run this process's code
+(``campaign.identity``). ``--out`` keeps every finished run, so a rerun with the same file
+goes on where the last one stopped, and says how many of its runs other code flew. The
 table (stdout, and ``--report DIR`` with CSV and plots) counts each outcome with its
 one-sided 95 % Clopper-Pearson bounds, silent wrong allocations loudest. The work is in the
 ``ata_companion.campaign`` package; this module is the command line.
@@ -21,9 +23,9 @@ import sys
 from pathlib import Path
 
 from ata_companion import lockstep
-from ata_companion.campaign import native, table
+from ata_companion.campaign import identity, native, table
 from ata_companion.campaign.axes import NOISE_MODES, parse_axes, parse_numbers
-from ata_companion.campaign.executors import make_executor
+from ata_companion.campaign.executors import DaskExecutor, Executor, LocalExecutor
 from ata_companion.campaign.jobs import make_jobs
 from ata_companion.campaign.progress import CampaignProgress
 from ata_companion.campaign.report import write_report
@@ -50,8 +52,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                         help="send the runs to this Dask scheduler, e.g. tcp://HOST:8786 (the dask extra)")
     parser.add_argument("--native", action="store_true",
-                        help="run the local processes on a mypyc-compiled copy of the same source, built and cached "
-                             "on first use (the native extra); the same results, faster")
+                        help="run on a mypyc-compiled copy of the same source, built and cached on first use (the "
+                             "native extra); the same results, faster. With --scheduler every worker must run its own: "
+                             "PYTHONPATH=$(ata-companion campaign --build-native) dask worker ADDRESS")
+    parser.add_argument("--build-native", action="store_true",
+                        help="only build the compiled copy (if this source has none yet) and print its directory")
     parser.add_argument("--out", metavar="FILE", default=None,
                         help="results file, one JSON line per finished run; a rerun skips the runs in it")
     parser.add_argument("--report", metavar="DIR", default=None,
@@ -60,24 +65,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.build_native:
+        print(_native_build())
+        return 0
     mission = load_with_overrides(args.config, args.fleet_size_hint)  # the hint in the document workers fly
     sizes = parse_numbers(args.sizes, "--sizes")
     seeds = parse_numbers(args.seeds, "--seeds")
     axes = parse_axes(args.faults)
     if args.jobs < 1:
         raise ConfigError("--jobs", "must be at least 1", args.jobs)
-    if args.native and args.scheduler:
-        raise ConfigError("--native", "compiles for this machine's processes only; a Dask worker runs its own install")
     for n in sizes:  # fail fast, here, on a world the mission cannot build (not in a worker)
         lockstep.make_world(mission, n, seeds[0])
-    jobs = make_jobs(mission, sizes, seeds, [axis.name for axis in axes], NOISE_MODES[args.noise])
+    jobs = make_jobs(mission, sizes, seeds, [axis.name for axis in axes], NOISE_MODES[args.noise], native=args.native)
     finished = read_finished(args.out) if args.out else {}
     resumed = [finished[job.key] for job in jobs if job.key in finished]
-    built = _native_build() if args.native else None
+    _say_other_code(resumed)
+    built = _native_build() if args.native and not args.scheduler else None
     results_file = ResultsFile(args.out) if args.out else None
     signal.signal(signal.SIGTERM, _stop_on_sigterm)  # a kill ends the workers too, as Ctrl-C does
     try:
-        executor = make_executor(args.scheduler, args.jobs, built)
+        executor: Executor = DaskExecutor(args.scheduler, native=args.native) if args.scheduler \
+            else LocalExecutor(args.jobs, built)
         try:
             outcome = run_campaign(jobs, executor, finished=finished, results_file=results_file,
                                    progress=CampaignProgress(len(jobs), resumed))
@@ -95,6 +103,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"report: {Path(out).resolve()}", file=sys.stderr)
     wrong = sum(row.rates["silent_wrong"].k for row in rows)
     return 1 if wrong or outcome.errors else 0
+
+
+def _say_other_code(resumed: list[dict[str, object]]) -> None:
+    """Runs of ``--out`` that other code flew are kept and counted, but never without a word.
+
+    A digest differs after any edit of the package, a comment included, so the runs are not
+    thrown away; the user who wants this code's figures alone starts a new ``--out``.
+    """
+    mine = identity.code_digest()[:identity.SHORT]
+    others: dict[str, int] = {}
+    for summary in resumed:
+        block = summary.get("campaign")
+        code = str(block.get("code") or "unrecorded") if isinstance(block, dict) else "unrecorded"
+        if code != mine:
+            others[code] = others.get(code, 0) + 1
+    if others:
+        flown = ", ".join(f"{count} by {code}" for code, count in sorted(others.items()))
+        print(f"campaign: {sum(others.values())} of the {len(resumed)} runs already in --out were flown by other code "
+              f"than this one ({mine}): {flown}; they are counted here, a new --out flies this code alone",
+              file=sys.stderr)
 
 
 def _native_build() -> Path:
