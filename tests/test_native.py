@@ -57,7 +57,7 @@ def test_an_interrupted_build_is_never_used(tmp_path: Path) -> None:
     path = native.build_path(SMALL_BUILD, 0, tmp_path)
     (path / "ata_companion").mkdir(parents=True)
     assert not native.is_built(path)
-    (path / native.COMPLETE).write_text("x\n")
+    (path / identity.BUILD_MARKER).write_text("x\n")
     assert native.is_built(path)
 
 

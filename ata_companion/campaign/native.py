@@ -54,9 +54,6 @@ relies on)."""
 OPT_LEVEL = 3
 """mypyc's C optimisation level (``MYPYC_OPT_LEVEL``); 0 builds in half the time, runs slower."""
 
-COMPLETE = BUILD_MARKER
-"""Written last into a build: a directory without it is an interrupted build, never used."""
-
 LOG_LINES = 20
 """How much of a failed build's output an error quotes."""
 
@@ -91,7 +88,7 @@ def _path_for(digest: str, root: Path | None) -> Path:
 
 
 def is_built(path: Path) -> bool:
-    return (path / COMPLETE).is_file()
+    return (path / BUILD_MARKER).is_file()
 
 
 def child_environment() -> dict[str, str]:
@@ -116,7 +113,7 @@ def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT
         say(f"native: compiling {len(modules)} modules with mypyc (opt level {opt_level}) into {final}")
         _compile(work, modules, opt_level)
         shutil.rmtree(work / "build", ignore_errors=True)
-        (work / COMPLETE).write_text(f"{digest}\n")
+        (work / BUILD_MARKER).write_text(f"{digest}\n")
         try:
             os.replace(work, final)
         except OSError:  # another campaign finished the same build first: keep that one
