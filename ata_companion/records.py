@@ -46,7 +46,7 @@ SCHEMA: dict[str, dict[str, tuple[type, ...]]] = {
         "iteration": (int,), "established": (bool,), "counter": (int,), "reason": (str,), "recheck": (bool,),
         "next_length_m": _OPT_NUM,
     },
-    "assigned": {"iteration": (int,), "subtask_id": _OPT_STR, "rank": (int,), "members": (int,)},
+    "assigned": {"iteration": (int,), "subtask_id": _OPT_STR, "rank": (int,), "members": (int,), "watch_from_s": _OPT_NUM},
     "failed": {"iteration": _OPT_INT, "reason": (str,)},
     "member_lost": {"iteration": (int,), "subtask_id": _OPT_STR, "missing": (int,)},
     # The agent's own life on an airframe.

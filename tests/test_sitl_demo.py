@@ -178,7 +178,7 @@ def test_the_fleet_record_follows_and_merges_the_agents_records() -> None:
         fleet.add(sysid, record("trigger", sysid, t0 - 10.0, t0, trigger_id=7, t0_s=t0))
     fleet.add(2, record("phase", 2, t0 + 0.1, t0, iteration=0, old="waiting", new="transit", reason="t0"))
     fleet.add(1, record("phase", 1, t0, t0, iteration=0, old="waiting", new="transit", reason="t0"))
-    fleet.add(1, record("assigned", 1, t0 + 30.0, t0, iteration=0, subtask_id="north", rank=1, members=2))
+    fleet.add(1, record("assigned", 1, t0 + 30.0, t0, iteration=0, subtask_id="north", rank=1, members=2, watch_from_s=None))
     fleet.add(2, record("failed", 2, t0 + 31.0, t0, iteration=None, reason="could not take control: refused"))
     assert fleet.t0_gps_s() == t0
     assert fleet.phases() == {"transit": 1, "failed": 1}  # a shell's failure ends the aircraft too
@@ -188,6 +188,42 @@ def test_the_fleet_record_follows_and_merges_the_agents_records() -> None:
     ]
     assert merged[-2]["t_s"] == pytest.approx(30.0) and merged[-1]["t_s"] == pytest.approx(31.0)
     assert [error for e in merged for error in schema_errors(e)] == []
+
+
+def test_with_a_loss_the_run_ends_as_the_lockstep_does_after_the_survivors_could_see_it() -> None:
+    """lost@PHASE: the lost aircraft never reaches station, and its train needs time to notice."""
+    from ata_companion.lockstep import MEMBER_WATCH_S, WATCH_WINDOW_S
+
+    t0 = 1_800_000_000.0
+    watch_from = t0 + 200.0
+    fleet = FleetRecord(3, lost_vehicle=2, lost_phases=("to_subtask",))
+    for sysid in (1, 3):
+        fleet.add(sysid, record("assigned", sysid, t0 + 40.0, t0, iteration=0, subtask_id="north", rank=sysid // 3,
+                                members=3, watch_from_s=watch_from))
+        fleet.add(sysid, record("phase", sysid, t0 + 150.0, t0, iteration=0, old="to_subtask", new="on_station", reason="slot"))
+    fleet.add(2, record("phase", 2, t0 + 40.0, t0, iteration=0, old="check_grown", new="to_subtask", reason="assigned"))
+    assert not fleet.all_done(t0 + 500.0)  # still flying: the loss has not come yet
+    fleet.add(2, record("link_lost", 2, t0 + 60.0, t0))
+    end = watch_from + WATCH_WINDOW_S + MEMBER_WATCH_S
+    assert not fleet.all_done(end - 1.0) and not fleet.all_done(None)
+    assert fleet.all_done(end)
+    fleet.add(2, record("link_restored", 2, t0 + 61.0, t0))
+    assert not fleet.all_done(end)  # it came back: wait for it again
+
+    on_station = FleetRecord(2, lost_vehicle=2, lost_phases=("on_station",))
+    for sysid in (1, 2):
+        on_station.add(sysid, record("phase", sysid, t0 + 150.0, t0, iteration=0, old="to_subtask", new="on_station", reason="slot"))
+    assert not on_station.all_done(t0 + 1000.0)  # on station, where its loss is still to come
+    on_station.add(2, record("link_lost", 2, t0 + 160.0, t0))
+    assert not on_station.all_done(t0 + 160.0 + MEMBER_WATCH_S - 1.0) and on_station.all_done(t0 + 160.0 + MEMBER_WATCH_S)
+    early = FleetRecord(2, lost_vehicle=2, lost_phases=("spacing",))  # its phase is behind it: no loss can come
+    for sysid in (1, 2):
+        early.add(sysid, record("phase", sysid, t0 + 150.0, t0, iteration=0, old="to_subtask", new="on_station", reason="slot"))
+    assert early.all_done(t0 + 150.0)
+    lossy = FleetRecord(2)  # no loss in the world: a silent aircraft is a link fault, waited for
+    lossy.add(1, record("phase", 1, t0 + 50.0, t0, iteration=0, old="to_subtask", new="on_station", reason="slot"))
+    lossy.add(2, record("link_lost", 2, t0 + 30.0, t0))
+    assert not lossy.all_done(t0 + 1000.0)
 
 
 def test_the_progress_eta_follows_the_curve_the_recheck_chose() -> None:
@@ -232,6 +268,28 @@ def _wait_for(demo: subprocess.Popen, ready: Callable[[], bool], what: str, with
     while not ready():
         assert demo.poll() is None and time.monotonic() < deadline, what
         time.sleep(0.1)
+
+
+@pytest.mark.slow
+@pytest.mark.udp
+def test_a_loss_on_station_is_flown_until_the_train_reports_it(tmp_path: Path) -> None:
+    """``--faults lost@station`` through MAVLink: the demo waits for the loss and for the train to see it.
+
+    Seed 1 loses aircraft 1 from the north train of two. Before, the demo stopped as soon as
+    every aircraft was on station, before the loss came: "allocated", nothing lost.
+    """
+    base = _free_base_port(1 + 2 * 4)
+    report_dir = tmp_path / "report"
+    result = _demo("--config", str(TINY), "--vehicles", "4", "--seed", "1", "--speedup", "20", "--faults", "lost@station",
+                   "--base-port", str(base), "--report", str(report_dir))
+    assert result.returncode == 1, result.stderr[-3000:]  # not allocated: degraded
+    summary = json.loads((report_dir / "summary.json").read_text())
+    assert json.loads((report_dir / "sitl.json").read_text())["ended"] == "done"
+    assert summary["outcome"] == "degraded" and summary["short"] == {"north": 1}, summary
+    assert [(lost["vehicle"], lost["phase"]) for lost in summary["lost"]] == [(1, "on_station")]
+    events = [json.loads(line) for line in (report_dir / "events.jsonl").read_text().splitlines()]
+    reports = [e for e in events if e["event"] == "member_lost"]
+    assert reports and all(e["subtask_id"] == "north" and e["vehicle"] != 1 for e in reports)
 
 
 @pytest.mark.slow

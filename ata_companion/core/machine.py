@@ -724,8 +724,8 @@ class AtaMachine:
         self._tracks = []
 
     def _assign(self, t_s: float) -> None:
-        self._outputs.append(Assigned(t_s, self._planned().iteration, self.subtask_id, self.rank, self.members))
         if self.subtask_id is None:
+            self._outputs.append(Assigned(t_s, self._planned().iteration, None, self.rank, self.members))
             self._transition(ON_STATION, t_s, "null subtask: hold on Q'_k")
             return
         trajectory = next(s.trajectory_m for s in self.mission.subtasks if s.id == self.subtask_id)
@@ -746,6 +746,8 @@ class AtaMachine:
                 ahead=self.members - 1 if ring else position, behind=0 if ring else self.members - 1 - position,
             )
         self.station_watch_from_s = t_s + plan.lemma_1_window_s(self.mission) + self._catch_up_s(length_m) + STATION_SETTLE_S
+        watch_from_s = self.station_watch_from_s if self._station_watch is not None else None
+        self._outputs.append(Assigned(t_s, self._planned().iteration, self.subtask_id, self.rank, self.members, watch_from_s))
         self._route = self._route_to(self._station_curve)
         self._transition(TO_SUBTASK, t_s, f"fly to {self.subtask_id} as {self.rank + 1} of {self.members}")
 

@@ -135,6 +135,9 @@ class Assigned:
     subtask_id: str | None
     rank: int
     members: int
+    watch_from_s: float | None = None
+    """When this aircraft starts watching its subtask's train for a missing member (``MemberLost``):
+    once every member can be in its slot. None: nobody to watch (a subtask of one, the null subtask)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,8 +16,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ata_companion.lockstep import MEMBER_WATCH_S, WATCH_WINDOW_S
 
 __all__ = ["EventFile", "FleetRecord", "agent_log_phase_walls"]
+
+_DONE = ("on_station", "failed")
 
 
 class EventFile:
@@ -82,13 +85,27 @@ class _Aircraft:
     started: bool = False
     waiting_trigger: bool = False
     t0_gps_s: float | None = None
+    silent_since_s: float | None = None  # GPS time of its agent's link_lost, until link_restored
+    silent: bool = False
+    watch_from_s: float | None = None  # GPS time its station watch begins (its ``assigned`` record)
 
 
 class FleetRecord:
-    """Everything the agents have reported so far, by system id (1..N)."""
+    """Everything the agents have reported so far, by system id (1..N).
 
-    def __init__(self, vehicles: int) -> None:
+    ``lost_vehicle``: the aircraft a ``lost@PHASE`` fault takes out of the world (its system
+    id, from the same world the simulator builds), ``lost_phases`` the phases it is lost in.
+    The run then ends as the lockstep harness's does (``lockstep._Flight.over``): the loss has
+    come (its autopilot went silent, and it will never reach station) and the survivors have
+    had ``MEMBER_WATCH_S`` to see it, counted from the loss and from when their station
+    watches begin; or it reached its end before a loss that can no longer come. Any other
+    aircraft that goes silent (a lossy link) is waited for.
+    """
+
+    def __init__(self, vehicles: int, lost_vehicle: int | None = None, lost_phases: tuple[str, ...] = ()) -> None:
         self.vehicles = vehicles
+        self.lost_vehicle = lost_vehicle
+        self.lost_phases = lost_phases
         self._aircraft = {sysid: _Aircraft() for sysid in range(1, vehicles + 1)}
         self.next_lengths: dict[int, float] = {}  # iteration -> its curve length, as the agents chose it
 
@@ -102,6 +119,10 @@ class FleetRecord:
             aircraft.waiting_trigger = True
         elif kind == "trigger":
             aircraft.t0_gps_s = record.get("t0_s")
+        elif kind == "link_lost":
+            aircraft.silent, aircraft.silent_since_s = True, record.get("time_s")
+        elif kind == "link_restored":
+            aircraft.silent, aircraft.silent_since_s = False, None
         elif kind == "phase":
             aircraft.phase = str(record.get("new"))
             aircraft.iteration = int(record.get("iteration") or 0)
@@ -109,6 +130,7 @@ class FleetRecord:
             self.next_lengths[int(record.get("iteration") or 0) + 1] = float(record["next_length_m"])
         elif kind in ("assigned", "failed") and aircraft.final is None:
             aircraft.final = record
+            aircraft.watch_from_s = record.get("watch_from_s")
             if kind == "failed":
                 aircraft.phase = "failed"  # also when the shell failed, which the machine never says
 
@@ -130,9 +152,22 @@ class FleetRecord:
         """The trigger's start time, as the agents accepted it (the same for all)."""
         return next((a.t0_gps_s for a in self._aircraft.values() if a.t0_gps_s is not None), None)
 
-    def all_done(self) -> bool:
-        """Every aircraft on station or failed (the machine's ``done``)."""
-        return all(a.phase in ("on_station", "failed") for a in self._aircraft.values())
+    def all_done(self, now_gps_s: float | None = None) -> bool:
+        """Every aircraft on station or failed (the machine's ``done``); with a loss, see the class."""
+        survivors = [a for sysid, a in self._aircraft.items() if sysid != self.lost_vehicle]
+        if not all(a.phase in _DONE for a in survivors):
+            return False
+        if self.lost_vehicle is None:
+            return True
+        lost = self._aircraft[self.lost_vehicle]
+        if not lost.silent:
+            return lost.phase in _DONE and "on_station" not in self.lost_phases
+        if now_gps_s is None:
+            return False
+        ends = [w + WATCH_WINDOW_S + MEMBER_WATCH_S for w in (a.watch_from_s for a in survivors) if w is not None]
+        if lost.silent_since_s is not None:
+            ends.append(lost.silent_since_s + MEMBER_WATCH_S)
+        return now_gps_s >= max(ends, default=now_gps_s)
 
     def lags(self, sim_at_wall: Callable[[float], float | None],
              logged_wall_s: dict[int, list[float]]) -> list[tuple[str, float]]:

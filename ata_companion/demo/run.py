@@ -218,7 +218,12 @@ class _Demo:
         self.spec = options.mission.spec
         self.log_dir = options.report_dir / "logs"
         self.mission_file = self.log_dir / "mission.inline.yaml"
-        self.fleet = FleetRecord(options.vehicles)
+        # The world ata-sitl builds from the same mission, seed and faults: which aircraft a loss takes.
+        self.world = lockstep.make_world(options.mission, options.vehicles, options.seed, noise=options.noise,
+                                         faults=faults_from_arg(options.faults))
+        lost = self.world.lost
+        self.fleet = FleetRecord(options.vehicles, None if lost is None else lost.index + 1,
+                                 () if lost is None else tuple(lost.phases))
         self.files = [EventFile(self.log_dir / f"{agent_name(i + 1)}.events.jsonl", i + 1) for i in range(options.vehicles)]
         origin = options.mission.origin
         self.tracker = GcsTracker(LocalFrame(origin.lat_deg, origin.lon_deg, origin.alt_m), options.vehicles)
@@ -347,7 +352,7 @@ class _Demo:
             now_gps = self.tracker.gps_now_s
             t_s = None if now_gps is None else now_gps - t0
             self.progress.show(self._status(t_s))
-            if self.fleet.all_done():
+            if self.fleet.all_done(now_gps):
                 return "done"
             if all(a.exit_code() is not None for a in self.agents):
                 return "agents exited"
@@ -429,10 +434,9 @@ class _Demo:
         t0 = self.tracker.t0_gps_s
         t_end_s = 0.0 if t0 is None or self.tracker.gps_now_s is None else self.tracker.gps_now_s - t0
         events = self.fleet.events()
-        world = lockstep.make_world(o.mission, o.vehicles, o.seed, noise=o.noise, faults=faults_from_arg(o.faults))
         summary = summarise(
-            o.mission, events, vehicles=o.vehicles, seed=o.seed, world=noise_summary(world),
-            t_end_s=t_end_s, wall_s=wall_s, mode="sitl", stopped=stopped, lost=_lost(world, events),
+            o.mission, events, vehicles=o.vehicles, seed=o.seed, world=noise_summary(self.world),
+            t_end_s=t_end_s, wall_s=wall_s, mode="sitl", stopped=stopped, lost=_lost(self.world, events),
         )
         logged = {c: agent_log_phase_walls(a.log_path) for c, a in enumerate(self.agents, start=1)}
         lags = self.fleet.lags(self.tracker.sim_at_wall, logged)
