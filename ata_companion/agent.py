@@ -12,7 +12,10 @@ the allocation is the machine's, every decision about safety stays the autopilot
 - supervisor: identity, stream requests, GPS time, the trigger, engaging (arm, take off,
   GUIDED/OFFBOARD, each retried while the autopilot says "not yet"), the link watchdog, and
   the hand-back on exit;
-- heartbeat: the companion's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, component 191).
+- heartbeat: the companion's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, component 191);
+- planner: once, at start, every curve's plan in a worker thread (``plan.prepare``), so no
+  control tick of the flight stops to compute one (a stalled setpoint stream is PX4's
+  offboard failsafe after COM_OF_LOSS_T).
 
 The agent never fights the pilot: once the autopilot leaves GUIDED/OFFBOARD (a pilot, a
 failsafe) it stops commanding on that very message, reports it, and only resumes if the mode
@@ -24,10 +27,12 @@ from __future__ import annotations
 import asyncio
 import json
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import IO, Any, Protocol
 
+from ata_companion.core import plan
 from ata_companion.core.altitude import climb_rate_m_s
 from ata_companion.core.config import MissionSpec
 from ata_companion.core.types import Assigned, Contacts, Failed, Setpoint
@@ -189,6 +194,7 @@ class Agent:
         self._streams = StreamKeeper(self._stream_rates_hz())  # which streams to ask for again
         self._link_lost = False
         self.setpoints_sent = 0
+        self.plans_prepared: int | None = None  # how many curve plans ``_prepare_plans`` made, once done
 
     # -- public ----------------------------------------------------------------------------
 
@@ -209,6 +215,7 @@ class Agent:
                 tasks.append(group.create_task(self._read_link()))
                 tasks.append(group.create_task(self._read_radar()))
                 tasks.append(group.create_task(self._heartbeat()))
+                tasks.append(group.create_task(self._prepare_plans()))
                 group.create_task(self._supervise(tasks))
         finally:
             self.conn.close()
@@ -522,6 +529,21 @@ class Agent:
         return [d for d in (self.driver, self._successor) if d is not None]
 
     # -- heartbeat and streams -----------------------------------------------------------
+
+    async def _prepare_plans(self) -> None:
+        """Every curve's plan, in a worker thread, before the machine needs it (``plan.prepare``).
+
+        Off the event loop, the link, the radar and the setpoints go on meanwhile; if t0 comes
+        first, the machine computes what it needs itself, as it would without this.
+        """
+        started_s = time.perf_counter()
+        try:
+            made = await asyncio.to_thread(plan.prepare, self.mission.spec)
+        except Exception as exc:  # noqa: BLE001 - a plan that fails here fails in the machine too, and is reported there
+            self.log.warning("curve plans not prepared ahead (%s): each is computed when the fleet moves to it", exc)
+            return
+        self.plans_prepared = made
+        self.log.info("%d curve plans prepared ahead in %.2f s", made, time.perf_counter() - started_s)
 
     async def _heartbeat(self) -> None:
         try:

@@ -702,3 +702,30 @@ def test_a_lost_stream_request_is_asked_again_on_the_autopilots_clock(mission):
     requests = [m for m in h.sent.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
                 if int(m.param1) == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME]
     assert len(requests) >= 2 and h.heard.of("SYSTEM_TIME")
+
+
+def test_every_curve_is_planned_off_the_control_loop_as_the_agent_starts(plane_mission):
+    """No control tick stops to compute a curve: they are planned at start, in a worker thread."""
+    from ata_companion.core import plan
+
+    spec = plane_mission.spec
+    for cache in (plan.curve_for, plan.grown_for, plan.inner_for, plan.farthest_start_m, plan.turn_round_m):
+        cache.cache_clear()
+
+    async def go():
+        h = AgentHarness(plane_mission, autopilot="px4")
+        h.start()
+        for _ in range(600):  # wall time: the planner is a thread, not the simulated clock
+            if h.agent.plans_prepared is not None:
+                break
+            await asyncio.sleep(0.05)
+        h.agent.stop()
+        await h.until(lambda: h.task.done())
+        return h.agent.plans_prepared
+
+    made = run(go())
+    assert made is not None and made >= len(plan.reachable_lengths_m(spec))
+    misses = plan.curve_for.cache_info().misses, plan.farthest_start_m.cache_info().misses
+    for length_m in plan.reachable_lengths_m(spec):
+        plan.plan_iteration(spec, 0, length_m, 0.0)
+    assert (plan.curve_for.cache_info().misses, plan.farthest_start_m.cache_info().misses) == misses

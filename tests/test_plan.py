@@ -287,3 +287,33 @@ def test_a_launch_area_sizes_the_first_transit_and_the_trajectories_count_too() 
     v_f = spec.vehicle.cruise_speed_m_s
     assert from_near >= (4 * math.pi * plan.transit_turn_radius_m(spec) + farthest_on_station_m) / v_f
     assert plan.plan_iteration(near_spec, 0, length_m, 0.0).t_spacing_s == pytest.approx(from_near)
+
+
+_PLAN_CACHES = (plan.curve_for, plan.grown_for, plan.inner_for, plan.farthest_start_m, plan.turn_round_m,
+                plan.largest_curve, plan._start_samples_m)
+
+
+def test_prepared_plans_leave_a_whole_run_nothing_to_compute() -> None:
+    """``plan.prepare`` before t0: no control period of the flight computes a curve's geometry
+    (tens to hundreds of ms, in every aircraft at once: a PX4 offboard failsafe on a slow computer)."""
+    from ata_companion import lockstep
+    from ata_companion.commands.common import load_with_overrides
+    from tests.missions import TINY
+
+    mission = load_with_overrides(str(TINY), None)
+    for cache in _PLAN_CACHES:
+        cache.cache_clear()
+    assert plan.prepare(mission.spec) >= 3 * len(plan.reachable_lengths_m(mission.spec))
+    misses = [cache.cache_info().misses for cache in _PLAN_CACHES]
+    run = lockstep.simulate(mission, 2, 1, noise=False, record_period_s=1e9)
+    assert run.summary["outcome"] == "allocated" and run.summary["iterations"] == 3  # two curves too long: shrunk twice
+    assert [cache.cache_info().misses for cache in _PLAN_CACHES] == misses
+
+
+def test_reachable_lengths_hold_the_schedule_and_the_largest_curves_shrinks() -> None:
+    spec = load_mission(MONTEREY).spec
+    lengths = plan.reachable_lengths_m(spec)
+    assert lengths == sorted(lengths, reverse=True) and lengths[0] == plan.largest_curve(spec).length_m
+    assert set(plan.schedule_m(spec)) <= set(lengths)
+    assert plan.next_length_m(spec, lengths[0]) in lengths
+    assert min(lengths) >= plan.min_length_m(spec)
