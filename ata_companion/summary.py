@@ -50,6 +50,13 @@ def summarise(
     - "failed" otherwise (some failed, some never decided, a split between iterations), with
       the reason, so a broken consensus can never pass for an allocation.
 
+    An aircraft its autopilot or pilot took back (``released``: the mode left GUIDED/OFFBOARD,
+    a failsafe say) before it committed, and never gave back (``resumed``), is listed in
+    ``released`` and named first in the reason: its machine flew on in its head only, so what
+    the fleet concluded after that is not what flew. An allocation is then "degraded", never
+    "allocated"; a failure says the release came first (otherwise it would read as the
+    algorithm's own "no equal spacing").
+
     ``silent_wrong`` is the one result that must never happen: "allocated" with an
     allocation other than ``expected``. ``stopped`` names why a run ended early (a user's
     Ctrl-C); it becomes the reason. ``world`` says what the simulated world did.
@@ -67,6 +74,7 @@ def summarise(
         and _had_decided(records, int(rec["vehicle"]), rec.get("t_s"))
     ]
     not_engaged = _not_engaged(records, gone)
+    released = _released_before_commit(records, gone)
     flying = vehicles - len(gone) - len(not_engaged)
     assigned: dict[int, Mapping[str, Any]] = {}
     failed: dict[int, Mapping[str, Any]] = {}
@@ -111,6 +119,10 @@ def summarise(
         outcome, reason = "allocated", None
     else:
         outcome, reason = "failed", _failure_reason(flying, assigned, failed, committed_in, stopped)
+    if released and stopped is None:
+        taken = ", ".join(f"aircraft {v} ({rec.get('mode')} at {rec.get('t_s')} s)" for v, rec in sorted(released.items()))
+        outcome = "degraded" if outcome == "allocated" else outcome
+        reason = f"released by its autopilot or pilot before it committed: {taken}" + (f"; then {reason}" if reason else "")
     allocated = outcome == "allocated"
     station_times = list(on_station.values())
     all_on_station = allocated and len(on_station) == flying and None not in station_times
@@ -123,6 +135,7 @@ def summarise(
         "lost": [dict(rec) for rec in lost],
         "n_alive": flying,
         "not_engaged": [{"vehicle": v, "reason": rec.get("reason")} for v, rec in sorted(not_engaged.items())],
+        "released": [{"vehicle": v, "t_s": rec.get("t_s"), "mode": rec.get("mode")} for v, rec in sorted(released.items())],
         "outcome": outcome,
         "reason": reason,
         "allocation": allocation,
@@ -188,6 +201,23 @@ def _not_engaged(records: Sequence[Mapping[str, Any]], gone: set[int]) -> dict[i
                 and vehicle not in gone and not str(rec.get("reason", "")).startswith("internal error")):
             never.setdefault(int(vehicle), rec)
     return never
+
+
+def _released_before_commit(records: Sequence[Mapping[str, Any]], gone: set[int]) -> dict[int, Mapping[str, Any]]:
+    """Aircraft released (``released``) before their ``assigned``/``failed`` record and not ``resumed`` since."""
+    open_releases: dict[int, Mapping[str, Any]] = {}
+    final: set[int] = set()
+    for rec in records:
+        kind, vehicle = rec.get("event"), rec.get("vehicle")
+        if vehicle is None or vehicle in gone or vehicle in final:
+            continue
+        if kind == "released":
+            open_releases.setdefault(int(vehicle), rec)
+        elif kind == "resumed":
+            open_releases.pop(int(vehicle), None)
+        elif kind in ("assigned", "failed"):
+            final.add(int(vehicle))
+    return open_releases
 
 
 def _degraded_reason(short: Mapping[str, int], late_losses: Sequence[Mapping[str, Any]]) -> str:

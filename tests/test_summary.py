@@ -47,3 +47,24 @@ def test_an_aircraft_that_engaged_is_judged_with_the_fleet(tiny: Mission) -> Non
     failed = record("failed", 4, 0.5, 0.0, iteration=None, reason="lost GUIDED")
     summary = _judged(tiny, [*_three_allocated(tiny), engaged, failed], vehicles=4)
     assert summary["outcome"] == "failed" and summary["not_engaged"] == [], summary
+
+
+def test_an_aircraft_released_before_it_committed_is_named_and_no_allocation_passes(tiny: Mission) -> None:
+    """A failsafe (PX4 offboard loss) took the aircraft back: what the fleet concluded after that is not what flew."""
+    records = _three_allocated(tiny)
+    first_phase = next(r for r in records if r["event"] == "phase" and r["vehicle"] == 2)
+    release = record("released", 2, first_phase["time_s"] + 5.0, first_phase["time_s"] - first_phase["t_s"], mode="AUTO_LOITER")
+    summary = _judged(tiny, _in_time_order(records, release), vehicles=3)
+    assert summary["outcome"] == "degraded" and not summary["correct"], summary
+    assert summary["reason"].startswith("released by its autopilot or pilot before it committed: aircraft 2 (AUTO_LOITER at"), summary
+    assert summary["released"] == [{"vehicle": 2, "t_s": release["t_s"], "mode": "AUTO_LOITER"}]
+    resumed = record("resumed", 2, release["time_s"] + 1.0, first_phase["time_s"] - first_phase["t_s"], mode="GUIDED")
+    given_back = _judged(tiny, _in_time_order(records, release, resumed), vehicles=3)
+    assert given_back["outcome"] == "allocated" and given_back["released"] == []
+    after = _judged(tiny, _in_time_order(records, record("released", 2, 1e10, 0.0, mode="RTL")), vehicles=3)  # after it committed
+    assert after["outcome"] == "allocated" and after["released"] == []
+
+
+def _in_time_order(records: list[dict[str, Any]], *more: dict[str, Any]) -> list[dict[str, Any]]:
+    """As the shells write them: in time order (the demo merges its agents' files so)."""
+    return sorted([*records, *more], key=lambda r: r.get("time_s") or 0.0)
