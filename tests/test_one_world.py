@@ -94,7 +94,7 @@ def test_a_lockstep_run_writes_only_documented_records() -> None:
 
 def test_schema_errors_name_what_is_wrong() -> None:
     good = {"event": "assigned", "vehicle": 3, "t_s": 1.0, "time_s": 1.0, "iteration": 0, "subtask_id": "a",
-            "rank": 0, "members": 2}
+            "rank": 0, "members": 2, "watch_from_s": 150.0}
     assert schema_errors(good) == []
     assert schema_errors(good | {"subtask": "a"}) == ["assigned: unexpected subtask"]
     assert schema_errors({k: v for k, v in good.items() if k != "rank"}) == ["assigned: missing rank"]
