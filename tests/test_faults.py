@@ -107,6 +107,21 @@ def test_the_head_of_a_train_has_nobody_ahead_and_reports_no_more_than_there_are
     assert head.missing().ahead == 0 and head.missing().behind == 1  # one member, gone
 
 
+def test_scans_taken_off_the_curve_are_no_evidence_of_a_hole() -> None:
+    """At a corner the train overshoots, the neighbour leaves the band too: not a lost member."""
+    head = FormationWatch(2000.0, 75.0, 150.0, ahead=0, behind=1)
+    for k in range(int((WINDOW_S + 6.0) * 10)):
+        t_s = 0.1 * k
+        off = 4.0 <= t_s < 19.0  # 15 s of a 21 s flight off the curve, its follower with it
+        head.add(t_s, 0.0, [] if off else [1925.0], on_curve=not off)
+    assert not head.missing().any
+    counted = FormationWatch(2000.0, 75.0, 150.0, ahead=0, behind=1)  # the same scans, all taken as evidence
+    for k in range(int((WINDOW_S + 6.0) * 10)):
+        t_s = 0.1 * k
+        counted.add(t_s, 0.0, [] if 4.0 <= t_s < 19.0 else [1925.0])
+    assert counted.missing().behind == 1
+
+
 # -- lost aircraft, whole flights --------------------------------------------------------
 
 

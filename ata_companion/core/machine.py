@@ -395,9 +395,9 @@ class AtaMachine:
         """
         if watch is None:
             return
-        s_own, _ = self._locate(curve, x0, y0)
+        s_own, cross_m = self._locate(curve, x0, y0)
         others = curve.within_band([x0 + dx for dx in scan.dx_m], [y0 + dy for dy in scan.dy_m], self._band_m)
-        watch.add(scan.t_s, s_own, [s_m for _, _, s_m in others])
+        watch.add(scan.t_s, s_own, [s_m for _, _, s_m in others], on_curve=abs(cross_m) < self._band_m)
 
     def _along_curve(self, scan: Contacts, x0: float, y0: float) -> list[tuple[float, float, float]]:
         """(x, y, s) of the scan's contacts inside the band around Q_k; the others fly elsewhere."""

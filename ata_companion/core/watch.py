@@ -63,8 +63,19 @@ class FormationWatch:
         self.behind = behind
         self._scans: deque[tuple[float, int, int]] = deque()  # (t_s, missing ahead, missing behind)
 
-    def add(self, t_s: float, s_own_m: float, s_others_m: list[float]) -> None:
-        """One scan: my arc length and the others' on the formation's curve."""
+    def add(self, t_s: float, s_own_m: float, s_others_m: list[float], *, on_curve: bool = True) -> None:
+        """One scan: my arc length and the others' on the formation's curve.
+
+        ``on_curve`` False: I am off the curve myself (a corner tighter than the airframe
+        turns, which the whole train overshoots one after the other). Such a scan is no
+        evidence: the neighbour a gap away is most likely off it at the same corner, outside
+        the band the others are taken from, and would read as a hole. Dropped; the window
+        waits for scans on the curve (through MAVLink, ArduPlanes left a 2.5 km coastal
+        trajectory by up to 180 m at its closing corner, and both members of a train of two
+        reported the other missing while flying 87 m apart).
+        """
+        if not on_curve:
+            return
         ahead = self._missing(min((math.fmod(s - s_own_m, self.length_m) % self.length_m for s in s_others_m),
                                   default=math.inf), self.ahead)
         behind = self._missing(min((math.fmod(s_own_m - s, self.length_m) % self.length_m for s in s_others_m),
