@@ -13,7 +13,7 @@ the allocation is the machine's, every decision about safety stays the autopilot
   GUIDED/OFFBOARD, each retried while the autopilot says "not yet"), the link watchdog, and
   the hand-back on exit;
 - heartbeat: the companion's own HEARTBEAT (MAV_TYPE_ONBOARD_CONTROLLER, component 191);
-- planner: once, at start, every curve's plan in a worker thread (``plan.prepare``), so no
+- planner: once, at start, every curve's plan in a worker thread (``prepare_every_curve``), so no
   control tick of the flight stops to compute one (a stalled setpoint stream is PX4's
   offboard failsafe after COM_OF_LOSS_T).
 
@@ -32,9 +32,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import IO, Any, Protocol
 
-from ata_companion.core import plan
 from ata_companion.core.altitude import climb_rate_m_s
 from ata_companion.core.config import MissionSpec
+from ata_companion.core.machine import prepare_every_curve
 from ata_companion.core.types import Assigned, Contacts, Failed, Setpoint
 from ata_companion.driver import CoreFailure, Driver, MachineLike, Pacer
 from ata_companion.errors import CommandRejected, LinkError
@@ -531,14 +531,14 @@ class Agent:
     # -- heartbeat and streams -----------------------------------------------------------
 
     async def _prepare_plans(self) -> None:
-        """Every curve's plan, in a worker thread, before the machine needs it (``plan.prepare``).
+        """Every curve's plan, in a worker thread, before the machine needs it (``prepare_every_curve``).
 
         Off the event loop, the link, the radar and the setpoints go on meanwhile; if t0 comes
         first, the machine computes what it needs itself, as it would without this.
         """
         started_s = time.perf_counter()
         try:
-            made = await asyncio.to_thread(plan.prepare, self.mission.spec)
+            made = await asyncio.to_thread(prepare_every_curve, self.mission.spec)
         except Exception as exc:  # noqa: BLE001 - a plan that fails here fails in the machine too, and is reported there
             self.log.warning("curve plans not prepared ahead (%s): each is computed when the fleet moves to it", exc)
             return

@@ -293,21 +293,28 @@ _PLAN_CACHES = (plan.curve_for, plan.grown_for, plan.inner_for, plan.farthest_st
                 plan.largest_curve, plan._start_samples_m)
 
 
-def test_prepared_plans_leave_a_whole_run_nothing_to_compute() -> None:
-    """``plan.prepare`` before t0: no control period of the flight computes a curve's geometry
-    (tens to hundreds of ms, in every aircraft at once: a PX4 offboard failsafe on a slow computer)."""
+def test_prepared_curves_leave_a_whole_run_nothing_to_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``machine.prepare_every_curve`` before t0: no control period of the flight builds a curve,
+    its plan or its projection index (tens of ms each, in every aircraft at once: through MAVLink
+    eight PX4 agents on one machine stalled their setpoints past COM_OF_LOSS_T)."""
     from ata_companion import lockstep
     from ata_companion.commands.common import load_with_overrides
+    from ata_companion.core import machine
+    from ata_companion.core.curve import ClosedCurve
     from tests.missions import TINY
 
     mission = load_with_overrides(str(TINY), None)
-    for cache in _PLAN_CACHES:
+    for cache in (*_PLAN_CACHES, machine._station_curve):
         cache.cache_clear()
-    assert plan.prepare(mission.spec) >= 3 * len(plan.reachable_lengths_m(mission.spec))
+    assert machine.prepare_every_curve(mission.spec) >= 3 * len(plan.reachable_lengths_m(mission.spec))
     misses = [cache.cache_info().misses for cache in _PLAN_CACHES]
+    built: list[float] = []
+    build_grid = ClosedCurve._build_grid
+    monkeypatch.setattr(ClosedCurve, "_build_grid", lambda curve, reach_m: built.append(curve.length_m) or build_grid(curve, reach_m))
     run = lockstep.simulate(mission, 2, 1, noise=False, record_period_s=1e9)
     assert run.summary["outcome"] == "allocated" and run.summary["iterations"] == 3  # two curves too long: shrunk twice
     assert [cache.cache_info().misses for cache in _PLAN_CACHES] == misses
+    assert built == []
 
 
 def test_reachable_lengths_hold_the_schedule_and_the_largest_curves_shrinks() -> None:

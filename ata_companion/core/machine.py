@@ -965,6 +965,40 @@ def prepare_curves(mission: MissionSpec) -> None:
         _station_curve(subtask.trajectory_m, mission.ata.direction).prepare()
 
 
+def prepare_every_curve(mission: MissionSpec) -> int:
+    """``prepare_curves`` for every curve the fleet may fly and every move between them.
+
+    A curve costs tens to hundreds of milliseconds of geometry (the curve, Q'_k, Q''_k, their
+    projection indexes, the farthest start, the turn rounds); built when the fleet moves to it,
+    it holds up that control period in every aircraft at the same instant. On a computer
+    shared by many agents, or slower than a desktop core, that stall outlasts PX4's
+    COM_OF_LOSS_T (1 s) and drops the aircraft into its offboard failsafe. All of it follows
+    from the mission alone, so a shell calls this off its control loop before t0 (the agent:
+    in a worker thread at start) and the machine finds everything built. The moves are the
+    machine's (any curve flown again, shrunk by ``next_length_m``, L_0 to the largest curve)
+    and from anywhere in the area to each curve (t0 and a re-trigger start there for L_0; the
+    simulators' time limits plan the others so). Returns how many curve plans it made.
+    """
+    prepare_curves(mission)
+    first_m, largest_m = plan.first_length_m(mission), plan.largest_curve(mission).length_m
+    moves: list[tuple[float | None, float]] = [(first_m, largest_m)]
+    for length_m in plan.reachable_lengths_m(mission):
+        moves += [(None, length_m), (length_m, length_m), (length_m, plan.next_length_m(mission, length_m))]
+    made = 0
+    for from_m, to_m in moves:
+        if to_m < plan.min_length_m(mission):
+            continue
+        curve_plan = plan.plan_iteration(mission, 0, to_m, 0.0, from_m, full=from_m == to_m)
+        if curve_plan is None:
+            continue
+        curve_plan.curve.prepare(band_m(mission))
+        curve_plan.grown.prepare()
+        if curve_plan.inner is not None:
+            curve_plan.inner.prepare()
+        made += 1
+    return made
+
+
 def band_m(mission: MissionSpec) -> float:
     """Half-width of the band around Q_k inside which a contact counts as flying along it.
 

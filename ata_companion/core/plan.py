@@ -535,30 +535,6 @@ def reachable_lengths_m(spec: MissionSpec) -> list[float]:
     return sorted(lengths, reverse=True)
 
 
-def prepare(spec: MissionSpec) -> int:
-    """Plan, once and ahead, every curve the fleet may fly and every move between them.
-
-    A curve's plan costs tens to hundreds of milliseconds of geometry (the curve, Q'_k, Q''_k,
-    the farthest start, the turn rounds); computed when the fleet moves to it, it would hold
-    up that control period, in every aircraft at the same instant. On a companion computer
-    slower than a desktop core, a stall past PX4's COM_OF_LOSS_T (1 s) is an offboard failsafe
-    in the air. Every plan is a cached function of the mission alone, so a shell calls this
-    before t0 (off its control loop) and the machine later finds each plan ready. The moves
-    are the machine's (any curve flown again, shrunk by ``next_length_m``, L_0 to the largest
-    curve) and from anywhere in the area to each curve (t0 and a re-trigger start there for
-    L_0; the simulators' time limits plan the others so). Returns how many plans were made.
-    """
-    first_m, largest_m = first_length_m(spec), largest_curve(spec).length_m
-    moves: list[tuple[float | None, float]] = [(first_m, largest_m)]
-    for length_m in reachable_lengths_m(spec):
-        moves += [(None, length_m), (length_m, length_m), (length_m, next_length_m(spec, length_m))]
-    made = 0
-    for from_m, to_m in moves:
-        if to_m >= min_length_m(spec) and plan_iteration(spec, 0, to_m, 0.0, from_m, full=from_m == to_m) is not None:
-            made += 1
-    return made
-
-
 def min_length_m(spec: MissionSpec) -> float:
     """The shortest curve still admissible: a circle of the planning turn radius, with 2 % slack."""
     return 2.0 * math.pi * spec.turn_radius_m * 1.02
