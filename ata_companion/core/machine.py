@@ -952,15 +952,9 @@ def prepare_curves(mission: MissionSpec) -> None:
     a companion can call this while it waits for the trigger; left to the first use, every
     agent of a one-machine fleet would build them in the same instant of the flight.
     """
-    length_m = plan.first_length_m(mission)
-    first = plan.curve_for(mission, length_m)
-    if first is not None:
-        first.prepare(band_m(mission))
-        plan.grown_for(mission, length_m).prepare()
-        inner = plan.inner_for(mission, length_m)
-        if inner is not None:
-            inner.prepare()
-        plan.plan_iteration(mission, 0, length_m, 0.0)  # its windows: the farthest start, the turn-rounds
+    curve_plan = plan.plan_iteration(mission, 0, plan.first_length_m(mission), 0.0)
+    if curve_plan is not None:
+        _index_curves(mission, curve_plan)
     for subtask in mission.subtasks:
         _station_curve(subtask.trajectory_m, mission.ata.direction).prepare()
 
@@ -989,14 +983,18 @@ def prepare_every_curve(mission: MissionSpec) -> int:
         if to_m < plan.min_length_m(mission):
             continue
         curve_plan = plan.plan_iteration(mission, 0, to_m, 0.0, from_m, full=from_m == to_m)
-        if curve_plan is None:
-            continue
-        curve_plan.curve.prepare(band_m(mission))
-        curve_plan.grown.prepare()
-        if curve_plan.inner is not None:
-            curve_plan.inner.prepare()
-        made += 1
+        if curve_plan is not None:
+            _index_curves(mission, curve_plan)
+            made += 1
     return made
+
+
+def _index_curves(mission: MissionSpec, curve_plan: plan.CurvePlan) -> None:
+    """The projection indexes of a plan's Q_k (as wide as the band), Q'_k and Q''_k."""
+    curve_plan.curve.prepare(band_m(mission))
+    curve_plan.grown.prepare()
+    if curve_plan.inner is not None:
+        curve_plan.inner.prepare()
 
 
 def band_m(mission: MissionSpec) -> float:
