@@ -79,9 +79,14 @@ def module_file(name: str) -> str:
     return str(importlib.import_module(name).__file__)
 
 
+def is_built(path: Path) -> bool:
+    """Whether ``path`` holds a completed build (its marker written last)."""
+    return (path / BUILD_MARKER).is_file()
+
+
 def compiled_here() -> bool:
     """Whether this process imported the package from a completed compiled build."""
-    return (PACKAGES[0].parent / BUILD_MARKER).is_file()
+    return is_built(PACKAGES[0].parent)
 
 
 def worker_identity() -> tuple[str, bool]:

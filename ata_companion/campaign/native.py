@@ -28,7 +28,7 @@ import sysconfig
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ata_companion.campaign.identity import BUILD_MARKER, PACKAGES, files_digest, is_compiled
+from ata_companion.campaign.identity import BUILD_MARKER, PACKAGES, files_digest, is_built, is_compiled, source_files
 
 COMPILED_MODULES = (
     "ata_companion/core/allocation.py",
@@ -87,10 +87,6 @@ def _path_for(digest: str, root: Path | None) -> Path:
     return (root or cache_root()) / f"{sys.implementation.cache_tag}-{digest[:20]}"
 
 
-def is_built(path: Path) -> bool:
-    return (path / BUILD_MARKER).is_file()
-
-
 def child_environment() -> dict[str, str]:
     """This process's environment for a child whose path is set explicitly: no ``PYTHONPATH`` to override it."""
     return {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
@@ -126,11 +122,14 @@ def ensure_built(modules: Sequence[str] = COMPILED_MODULES, opt_level: int = OPT
 
 
 def copy_sources(destination: Path) -> list[Path]:
-    """Copy every package a build holds into ``destination`` (links followed), as the digest reads them."""
+    """Copy every package a build holds into ``destination`` (links followed): the files the digest reads."""
     copies = []
     for package in PACKAGES:
         copy = destination / package.name
-        shutil.copytree(package, copy, symlinks=False, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.pyd"))
+        for path in source_files(package):
+            target = copy / path.relative_to(package)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, target)
         copies.append(copy)
     return copies
 
