@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -142,7 +143,7 @@ class _Flight:
         self.clock_offset_s = world.clock_offset_s.tolist()
         self.lost_records: list[dict[str, Any]] = []
         self._loss_at_s: float | None = None
-        self._watch_until_s: float | None = None
+        self._lost_at_s: float | None = None  # when the lost aircraft went silent
 
     def _new_drivers(self, t0_s: float) -> list[Driver]:
         """Every aircraft still flying hears the trigger with start time ``t0_s`` (and records it)."""
@@ -241,7 +242,7 @@ class _Flight:
             t0_s = self.drivers[lost.index].t0_s
             self.lost_records.append({"vehicle": lost.index + 1, "t_s": round(now_s - t0_s, 3), "time_s": round(now_s, 3),
                                       "phase": phase})
-            self._watch_until_s = now_s + MEMBER_WATCH_S
+            self._lost_at_s = now_s
 
     def over(self, now_s: float) -> bool:
         """Every aircraft still flying is done, and a pending loss has happened and been watched."""
@@ -252,20 +253,26 @@ class _Flight:
         lost = self.world.lost
         if lost is None or not any(self.commanding):
             return True
-        if self._watch_until_s is None:
+        if self._lost_at_s is None:
             return self._loss_at_s is None and self.drivers[lost.index].done and not _phase_reachable(lost)
-        # The survivors on station watch their trains only once every member can be in its slot.
-        watching_from_s = max(
-            (d.machine.station_watch_from_s for i, d in enumerate(self.drivers)
-             if self.commanding[i] and math.isfinite(getattr(d.machine, "station_watch_from_s", math.inf))),
-            default=0.0,
-        )
-        return now_s >= max(self._watch_until_s, watching_from_s + WATCH_WINDOW_S + MEMBER_WATCH_S)
+        watch_from_s = [d.machine.station_watch_from_s for i, d in enumerate(self.drivers)
+                        if self.commanding[i] and math.isfinite(getattr(d.machine, "station_watch_from_s", math.inf))]
+        return now_s >= loss_watched_until_s(self._lost_at_s, watch_from_s)
 
     def _hand_back(self, i: int, now_s: float, exc: CoreFailure) -> None:
         """What the agent does on a core failure: stop commanding, say so; the aircraft holds course."""
         self.commanding[i] = False
         self.records.append(record("failed", i + 1, self.clock_s(i, now_s), 0.0, iteration=None, reason=str(exc)))
+
+
+def loss_watched_until_s(lost_at_s: float | None, watch_from_s: Iterable[float]) -> float:
+    """When a run with a loss may end, in every shell: ``MEMBER_WATCH_S`` after the loss, and
+    after the first window of every survivor's station watch (each begins only once every
+    member of its train can be in its slot), so the trains have had time to see it."""
+    ends = [w + WATCH_WINDOW_S + MEMBER_WATCH_S for w in watch_from_s]
+    if lost_at_s is not None:
+        ends.append(lost_at_s + MEMBER_WATCH_S)
+    return max(ends, default=-math.inf)
 
 
 def _phase_reachable(lost: LostAircraft) -> bool:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ata_companion.lockstep import MEMBER_WATCH_S, WATCH_WINDOW_S
+from ata_companion.lockstep import loss_watched_until_s
 
 __all__ = ["EventFile", "FleetRecord", "agent_log_phase_walls"]
 
@@ -95,10 +95,10 @@ class FleetRecord:
 
     ``lost_vehicle``: the aircraft a ``lost@PHASE`` fault takes out of the world (its system
     id, from the same world the simulator builds), ``lost_phases`` the phases it is lost in.
-    The run then ends as the lockstep harness's does (``lockstep._Flight.over``): the loss has
-    come (its autopilot went silent, and it will never reach station) and the survivors have
-    had ``MEMBER_WATCH_S`` to see it, counted from the loss and from when their station
-    watches begin; or it reached its end before a loss that can no longer come. Any other
+    The run then ends as the lockstep harness's does (``lockstep.loss_watched_until_s``): the
+    loss has come (its autopilot went silent, and it will never reach station) and the
+    survivors have had ``MEMBER_WATCH_S`` to see it, counted from the loss and from when their
+    station watches begin; or it reached its end before a loss that can no longer come. Any other
     aircraft that goes silent (a lossy link) is waited for.
     """
 
@@ -164,10 +164,8 @@ class FleetRecord:
             return lost.phase in _DONE and "on_station" not in self.lost_phases
         if now_gps_s is None:
             return False
-        ends = [w + WATCH_WINDOW_S + MEMBER_WATCH_S for w in (a.watch_from_s for a in survivors) if w is not None]
-        if lost.silent_since_s is not None:
-            ends.append(lost.silent_since_s + MEMBER_WATCH_S)
-        return now_gps_s >= max(ends, default=now_gps_s)
+        watch_from_s = [a.watch_from_s for a in survivors if a.watch_from_s is not None]
+        return now_gps_s >= loss_watched_until_s(lost.silent_since_s, watch_from_s)
 
     def lags(self, sim_at_wall: Callable[[float], float | None],
              logged_wall_s: dict[int, list[float]]) -> list[tuple[str, float]]:
