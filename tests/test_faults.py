@@ -101,6 +101,20 @@ def test_a_hole_ahead_is_reported_once_a_window_has_seen_it() -> None:
     assert watch.missing().ahead == 1 and watch.missing().behind == 0
 
 
+def test_a_slot_at_the_edge_of_the_radar_reach_is_not_counted_missing() -> None:
+    """Station gap = half the radar's range: one hole leaves the next member at the reach's
+    edge, often out of sight. The count is the slots the radar vouches for: one, not two."""
+    watch = FormationWatch(2000.0, 75.0, 150.0, ahead=3, behind=0)
+    _scans(watch, [])  # the member two slots ahead flies at 151 m, beyond the reach
+    assert watch.missing().ahead == 1
+    wide = FormationWatch(2000.0, 75.0, 400.0, ahead=None, behind=0)  # a radar that reaches 5.3 slots
+    _scans(wide, [])
+    assert wide.missing().ahead == 4  # slots 1-4 lie inside the reach wherever their members fly
+    seen = FormationWatch(2000.0, 75.0, 400.0, ahead=None, behind=0)
+    _scans(seen, [225.0])  # two empty slots, then a member in sight
+    assert seen.missing().ahead == 2
+
+
 def test_the_head_of_a_train_has_nobody_ahead_and_reports_no_more_than_there_are() -> None:
     head = FormationWatch(2000.0, 75.0, 150.0, ahead=0, behind=1)
     _scans(head, [])

@@ -86,11 +86,19 @@ class FormationWatch:
 
     def _missing(self, nearest_m: float, members: int | None) -> int:
         """Slots empty before the nearest neighbour (0 when it sits where one should be), at
-        most ``members`` (None: no cap but the radar's reach)."""
+        most ``members`` (None: no cap but the radar's reach).
+
+        With nobody inside the radar's reach, only the slots the radar would have seen wherever
+        in its tolerance a member flew count: a slot whose far edge lies beyond the reach may
+        hold a member the radar cannot see. The station gap is half the radar's range, so the
+        member two slots ahead of one hole flies at the reach's edge and is often out of sight:
+        counting that slot read one loss as two (n = 32, "short of 2" in 41 of 50 runs losing
+        one aircraft after the check). The count is what the radar vouches for, a lower bound.
+        """
         if members == 0 or nearest_m <= (1.0 + GAP_TOLERANCE) * self.gap_m:
             return 0
         if not math.isfinite(nearest_m) or nearest_m > self.reach_m:
-            seen = max(1, math.floor(self.reach_m / self.gap_m))  # as many as the radar could have seen
+            seen = max(1, math.floor(self.reach_m / self.gap_m - GAP_TOLERANCE))
         else:
             seen = max(1, round(nearest_m / self.gap_m) - 1)
         return seen if members is None else min(seen, members)
