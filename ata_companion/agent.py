@@ -500,6 +500,11 @@ class Agent:
             self.driver = driver
         self.log.info("trigger %08x accepted: t0 = %.3f%s", trigger.trigger_id, trigger.t0_gps_s,
                       " (a new run from where the aircraft is)" if restart else "")
+        if self.plans_prepared is None:
+            self.log.warning("trigger accepted while the curve plans are still being prepared: the thread "
+                             "building them holds the interpreter away from the control loop at times, and "
+                             "a stall of COM_OF_LOSS_T or GUID_TIMEOUT drops the aircraft into its failsafe; "
+                             "start the agent well before the trigger (the 'plans_prepared' record says when)")
         self._emit("trigger", trigger_id=trigger.trigger_id, t0_s=trigger.t0_gps_s)
         self._wake.set()
 
@@ -541,9 +546,12 @@ class Agent:
             made = await asyncio.to_thread(prepare_every_curve, self.mission.spec)
         except Exception as exc:  # noqa: BLE001 - a plan that fails here fails in the machine too, and is reported there
             self.log.warning("curve plans not prepared ahead (%s): each is computed when the fleet moves to it", exc)
+            self._emit("plans_not_prepared", reason=str(exc))
             return
+        wall_s = time.perf_counter() - started_s
         self.plans_prepared = made
-        self.log.info("%d curve plans prepared ahead in %.2f s", made, time.perf_counter() - started_s)
+        self.log.info("%d curve plans prepared ahead in %.2f s", made, wall_s)
+        self._emit("plans_prepared", curves=made, wall_s=round(wall_s, 3))
 
     async def _heartbeat(self) -> None:
         try:

@@ -54,6 +54,8 @@ SCHEMA: dict[str, dict[str, tuple[type, ...]]] = {
     "identified": {"profile": (str,)},
     "unsupported": {"autopilot": (int,), "mav_type": (int,)},
     "autopilot_rebooted": {},
+    "plans_prepared": {"curves": (int,), "wall_s": _NUM},
+    "plans_not_prepared": {"reason": (str,)},
     "waiting_trigger": {},
     "trigger": {"trigger_id": (int,), "t0_s": _NUM},
     "trigger_ignored": {"reason": (str,)},

@@ -721,10 +721,11 @@ def test_every_curve_is_planned_off_the_control_loop_as_the_agent_starts(plane_m
             await asyncio.sleep(0.05)
         h.agent.stop()
         await h.until(lambda: h.task.done())
-        return h.agent.plans_prepared
+        return h.agent.plans_prepared, h.events.of("plans_prepared")
 
-    made = run(go())
+    made, records = run(go())
     assert made is not None and made >= len(plan.reachable_lengths_m(spec))
+    assert [r["curves"] for r in records] == [made] and records[0]["wall_s"] > 0.0  # what --sitl triggers on
     misses = plan.curve_for.cache_info().misses, plan.farthest_start_m.cache_info().misses
     for length_m in plan.reachable_lengths_m(spec):
         plan.plan_iteration(spec, 0, length_m, 0.0)

@@ -92,6 +92,10 @@ def test_small_fleet_allocates_through_real_processes(tmp_path: Path) -> None:
     first_transit = min(e["t_s"] for e in phases if e["new"] == "transit")
     assert abs(first_transit) < 1.0  # times count from t0, as in the lockstep's events
 
+    for sysid in range(1, vehicles + 1):  # the trigger went out once every agent had planned its curves
+        own = [json.loads(line)["event"] for line in (report_dir / "logs" / f"agent-{sysid:03d}.events.jsonl").read_text().splitlines()]
+        assert "plans_prepared" in own and own.index("plans_prepared") < own.index("trigger"), own[:8]
+
     for name in ("fig6a_scatter.png", "fig7a_equal_spacing.png", "fig1b_allocation.png", "trajectories.npz"):
         assert (report_dir / name).is_file(), name
     _check_tlog(report_dir / "logs" / "agent-002.tlog", system_id=2)
@@ -188,6 +192,16 @@ def test_the_fleet_record_follows_and_merges_the_agents_records() -> None:
     ]
     assert merged[-2]["t_s"] == pytest.approx(30.0) and merged[-1]["t_s"] == pytest.approx(31.0)
     assert [error for e in merged for error in schema_errors(e)] == []
+
+
+def test_the_fleet_record_knows_when_every_agent_has_its_curve_plans() -> None:
+    """What ``--sitl`` waits for before its trigger: prepared, or given up on (then computed in flight)."""
+    fleet = FleetRecord(3)
+    fleet.add(1, record("plans_prepared", 1, None, None, curves=19, wall_s=4.2))
+    fleet.add(3, record("plans_not_prepared", 3, None, None, reason="MemoryError"))
+    assert fleet.count("plans_ready") == 2
+    fleet.add(2, record("plans_prepared", 2, None, None, curves=19, wall_s=5.0))
+    assert fleet.count("plans_ready") == 3
 
 
 def test_with_a_loss_the_run_ends_as_the_lockstep_does_after_the_survivors_could_see_it() -> None:

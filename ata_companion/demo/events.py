@@ -84,6 +84,7 @@ class _Aircraft:
     final: dict[str, Any] | None = None
     started: bool = False
     waiting_trigger: bool = False
+    plans_ready: bool = False  # its agent finished preparing its curve plans (or gave up on them)
     t0_gps_s: float | None = None
     silent_since_s: float | None = None  # GPS time of its agent's link_lost, until link_restored
     silent: bool = False
@@ -117,6 +118,8 @@ class FleetRecord:
             aircraft.started = True
         elif kind == "waiting_trigger":
             aircraft.waiting_trigger = True
+        elif kind in ("plans_prepared", "plans_not_prepared"):
+            aircraft.plans_ready = True
         elif kind == "trigger":
             aircraft.t0_gps_s = record.get("t0_s")
         elif kind == "link_lost":

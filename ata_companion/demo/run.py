@@ -264,6 +264,12 @@ class _Demo:
             await self._until(lambda: self.fleet.count("waiting_trigger") == self.o.vehicles, 60.0 + self.o.vehicles,
                               "every agent hearing its autopilot's GPS time")
             self.wall["autopilots_ready"] = self._elapsed()
+            # A trigger while agents still build their curve plans lets that thread starve their
+            # control loops (PX4 fixed wings at x10 fell to their offboard failsafe): a fleet is
+            # started long before its trigger, and the demo waits as an operator would.
+            await self._until(lambda: self.fleet.count("plans_ready") == self.o.vehicles, 60.0 + 10.0 * self.o.vehicles,
+                              "every agent preparing its curve plans")
+            self.wall["plans_ready"] = self._elapsed()
             trigger = self._start_trigger()
             await self._until(lambda: self.fleet.count("t0_gps_s") == self.o.vehicles, 30.0,
                               "every agent accepting the trigger", also=[trigger])
