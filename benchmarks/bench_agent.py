@@ -147,6 +147,7 @@ async def bench(seconds: float, machine_kind: str, profile_name: str, setpoint_r
     radar.assembler.feed = shell.wrap(radar.assembler.feed)
     h.start()
     await h.until_event("waiting_trigger")
+    await h.events.wait("plans_prepared", timeout_s=300.0)  # its thread's CPU is not the control loop's
     h.send_trigger(0.5)
     await h.until_event("engaged")
 
