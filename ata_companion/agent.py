@@ -327,6 +327,7 @@ class Agent:
                 self.conn.codec.system_id = event.system_id
                 self.log.info("autopilot found: %s", event.profile.name)
                 self._emit("identified", profile=event.profile.name)
+                self._check_speed_slew(event.profile)
                 self._request_streams()
                 self._wake.set()
             elif isinstance(event, Unsupported):
@@ -534,6 +535,22 @@ class Agent:
         return [d for d in (self.driver, self._successor) if d is not None]
 
     # -- heartbeat and streams -----------------------------------------------------------
+
+    def _check_speed_slew(self, profile: ap.AutopilotProfile) -> None:
+        """Warn when the firmware slews its speed setpoint slower than the mission says.
+
+        The polish gain and the windows follow from the mission (``plan.polish_gain_1_s``), the
+        same on every aircraft, so the agent cannot adapt them to its own autopilot alone: it
+        tells the operator, whose mission then needs ``vehicle.speed_slew_m_s2``.
+        """
+        slew = profile.speed_slew_m_s2
+        declared = self.mission.spec.vehicle.speed_slew_m_s2
+        if slew is None or (declared is not None and declared <= slew):
+            return
+        said = "unset (at once)" if declared is None else f"{declared:g} m/s^2"
+        self.log.warning("%s moves its speed setpoint at %g m/s^2 but the mission's vehicle.speed_slew_m_s2 is %s: "
+                         "the spacing law will ring and the fleet may fly curve after curve; set "
+                         "vehicle.speed_slew_m_s2: %g in every aircraft's mission", profile.name, slew, said, slew)
 
     async def _prepare_plans(self) -> None:
         """Every curve's plan, in a worker thread, before the machine needs it (``prepare_every_curve``).

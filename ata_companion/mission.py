@@ -132,7 +132,8 @@ ALTITUDE_KEYS = ("curve_m", "band_m", "layer_m", "layers")
 ORIGIN_KEYS = ("lat_deg", "lon_deg", "alt_m")
 AREA_KEYS = (*INLINE_POLYGONS, *FORMATS)
 YAW_RATE_KEYS = ("max_yaw_rate_deg_s", "max_yaw_rate_rad_s")
-VEHICLE_KEYS = ("frame", "min_speed_m_s", "cruise_speed_m_s", "max_speed_m_s", *YAW_RATE_KEYS, "speed_up_factor")
+VEHICLE_KEYS = ("frame", "min_speed_m_s", "cruise_speed_m_s", "max_speed_m_s", *YAW_RATE_KEYS, "speed_up_factor",
+                "speed_slew_m_s2")
 RADAR_KEYS = ("range_m", "sigma_m", "elevation_fov_deg")
 GPS_KEYS = ("sigma_m",)
 SUBTASK_KEYS = ("id", "fraction", "count", "priority", *CLOSED_SHAPES)
@@ -289,6 +290,7 @@ def _vehicle(node: Node, *, fixed_wing: bool) -> VehicleLimits:
     else:
         yaw_rate = math.radians(node.number("max_yaw_rate_deg_s", low=0.05, high=720.0))
     k_up = node.number("speed_up_factor", low=1.0001, high=10.0, default=1.5)
+    slew = node.number("speed_slew_m_s2", low=0.01, high=100.0, default=None)
     if fixed_wing and min_speed <= 0.0:
         raise ConfigError(node.key("min_speed_m_s"), "a fixed-wing aircraft needs a positive minimum speed", min_speed)
     if cruise < min_speed:
@@ -306,6 +308,7 @@ def _vehicle(node: Node, *, fixed_wing: bool) -> VehicleLimits:
         max_yaw_rate_rad_s=yaw_rate,
         speed_up_factor=k_up,
         fixed_wing=fixed_wing,
+        speed_slew_m_s2=slew,
     )
 
 

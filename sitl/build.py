@@ -151,6 +151,7 @@ def build_world(
         max_yaw_rate_rad_s=mission.max_yaw_rate_rad_s,
         speed_lag_s=faults.speed_lag_s,
         yaw_rate_lag_s=faults.yaw_rate_lag_s,
+        speed_slew_m_s2=mission.speed_slew_m_s2,
         max_lateral_speed_m_s=0.0 if fixed_wing else mission.max_speed_m_s * COPTER_MAX_LATERAL_FRACTION,
     )
     x, y, heading = scatter(vehicles, sim.scatter_enu_m, rng["scatter"], min_separation_m=sim.min_separation_m)

@@ -96,6 +96,7 @@ class SitlMission:
     cruise_speed_m_s: float
     max_speed_m_s: float
     max_yaw_rate_rad_s: float
+    speed_slew_m_s2: float  # the autopilot's rate limit on its speed setpoint (inf: none)
     radar_range_m: float
     radar_elevation_fov_rad: float
     gps_sigma_m: float
@@ -153,6 +154,7 @@ def parse_mission(raw: Any, source: str = "<mission>") -> SitlMission:
     if frame == "plane" and min_speed <= 0.0:
         raise SitlConfigError(f"{source}: vehicle.min_speed_m_s: a plane needs a positive stall margin, got {min_speed}")
     yaw_rate_deg_s = reader.number(vehicle, "vehicle.max_yaw_rate_deg_s", lo=0.0, strict_lo=True)
+    speed_slew = reader.number(vehicle, "vehicle.speed_slew_m_s2", lo=0.0, strict_lo=True, default=math.inf)
     radar = reader.mapping(raw, "radar")
     radar_range_m = reader.number(radar, "radar.range_m", lo=0.0, strict_lo=True)
     radar_sigma_m = reader.number(radar, "radar.sigma_m", lo=0.0, default=0.0)
@@ -170,6 +172,7 @@ def parse_mission(raw: Any, source: str = "<mission>") -> SitlMission:
         cruise_speed_m_s=cruise,
         max_speed_m_s=max_speed,
         max_yaw_rate_rad_s=math.radians(yaw_rate_deg_s),
+        speed_slew_m_s2=speed_slew,
         radar_range_m=radar_range_m,
         radar_elevation_fov_rad=math.radians(radar_fov_deg),
         gps_sigma_m=gps_sigma_m,

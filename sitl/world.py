@@ -75,7 +75,9 @@ class AirframeParams:
     """Limits of one airframe type, shared by the whole fleet.
 
     ``speed_lag_s`` and ``yaw_rate_lag_s`` are first-order time constants of the autopilot's
-    speed and turn loops (0 = the command is achieved at once, the pure Dubins car).
+    speed and turn loops (0 = the command is achieved at once, the pure Dubins car);
+    ``speed_slew_m_s2`` the rate at which the autopilot moves its speed setpoint to a new
+    command (inf: at once; PX4 fixed wings: 1 m/s^2), before that lag.
     """
 
     min_speed_m_s: float
@@ -84,6 +86,7 @@ class AirframeParams:
     speed_lag_s: float = 0.0
     yaw_rate_lag_s: float = 0.0
     max_lateral_speed_m_s: float = 0.0
+    speed_slew_m_s2: float = math.inf
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.min_speed_m_s <= self.max_speed_m_s):
@@ -94,6 +97,8 @@ class AirframeParams:
             raise ValueError(f"max_yaw_rate_rad_s must be > 0, got {self.max_yaw_rate_rad_s}")
         if self.speed_lag_s < 0.0 or self.yaw_rate_lag_s < 0.0 or self.max_lateral_speed_m_s < 0.0:
             raise ValueError("lags and max_lateral_speed_m_s must be >= 0")
+        if not self.speed_slew_m_s2 > 0.0:
+            raise ValueError(f"speed_slew_m_s2 must be > 0 (inf: none), got {self.speed_slew_m_s2}")
 
 
 def _as_fleet_array(value: float | Sequence[float] | np.ndarray, n: int, name: str) -> np.ndarray:
@@ -125,6 +130,7 @@ class FleetDynamics:
         self.yaw_rate_rad_s = np.zeros(n)
         self.lateral_speed_m_s = np.zeros(n)
         self.commanded_speed_m_s = self.speed_m_s.copy()
+        self.speed_setpoint_m_s = self.speed_m_s.copy()  # the command, slewed (``speed_slew_m_s2``)
         self.commanded_yaw_rate_rad_s = np.zeros(n)
         self.commanded_lateral_speed_m_s = np.zeros(n)
         self.alive = np.ones(n, dtype=bool)
@@ -175,6 +181,7 @@ class FleetDynamics:
         self.grounded[i] = grounded
         if grounded:
             self.speed_m_s[i] = 0.0
+            self.speed_setpoint_m_s[i] = 0.0
             self.yaw_rate_rad_s[i] = 0.0
             self.lateral_speed_m_s[i] = 0.0
 
@@ -186,9 +193,14 @@ class FleetDynamics:
             return
         p = self.params
         live = self.alive & ~self.grounded
+        if math.isinf(p.speed_slew_m_s2):
+            self.speed_setpoint_m_s = self.commanded_speed_m_s.copy()
+        else:
+            step = p.speed_slew_m_s2 * dt_s
+            self.speed_setpoint_m_s = np.clip(self.commanded_speed_m_s, self.speed_setpoint_m_s - step, self.speed_setpoint_m_s + step)
         self.speed_m_s = np.where(
             live,
-            np.maximum(_relax(self.speed_m_s, self.commanded_speed_m_s, dt_s, p.speed_lag_s), p.min_speed_m_s),
+            np.maximum(_relax(self.speed_m_s, self.speed_setpoint_m_s, dt_s, p.speed_lag_s), p.min_speed_m_s),
             np.where(self.grounded, 0.0, self.speed_m_s),
         )
         self.yaw_rate_rad_s = np.where(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
 from collections import Counter
 
@@ -702,6 +703,28 @@ def test_a_lost_stream_request_is_asked_again_on_the_autopilots_clock(mission):
     requests = [m for m in h.sent.commands(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
                 if int(m.param1) == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME]
     assert len(requests) >= 2 and h.heard.of("SYSTEM_TIME")
+
+
+@pytest.mark.parametrize(("declared", "warned"), [(None, True), (1.0, False)])
+def test_a_px4_fixed_wing_on_a_mission_without_its_speed_slew_is_told_to_the_operator(plane_mission, caplog, declared, warned):
+    """PX4 slews its airspeed setpoint at 1 m/s^2; the polish gain comes from the mission (the
+    same on every aircraft), so an agent that finds PX4 under a mission that does not say so warns."""
+    from ata_companion.commands.common import with_vehicle_value
+
+    mission = plane_mission if declared is None else with_vehicle_value(plane_mission, "speed_slew_m_s2", declared)
+
+    async def go():
+        h = AgentHarness(mission, autopilot="px4")
+        h.start()
+        await h.until_event("identified")
+        await h.finish()
+
+    with caplog.at_level(logging.WARNING, logger="ata_companion.agent"):
+        run(go())
+    said = [r.getMessage() for r in caplog.records if "speed_slew_m_s2" in r.getMessage()]
+    assert bool(said) == warned, said
+    if warned:
+        assert "px4-fixed-wing" in said[0] and "speed_slew_m_s2: 1" in said[0]
 
 
 def test_every_curve_is_planned_off_the_control_loop_as_the_agent_starts(plane_mission):

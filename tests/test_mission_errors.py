@@ -68,6 +68,7 @@ MISTAKES = [
     Mistake("not a finite number", "gps.sigma_m", float("nan"), "gps.sigma_m", "nan"),
     Mistake("latitude out of range", "origin.lat_deg", 123.0, "origin.lat_deg", "123.0"),
     Mistake("absurd speed", "vehicle.max_speed_m_s", 1e6, "vehicle.max_speed_m_s", "1000000.0"),
+    Mistake("a speed slew of nothing", "vehicle.speed_slew_m_s2", 0.0, "vehicle.speed_slew_m_s2", "0.0"),
     Mistake("absurd radar range", "radar.range_m", 1e7, "radar.range_m", "10000000.0"),
     Mistake("absurd origin altitude", "origin.alt_m", 48800.0, "origin.alt_m", "48800.0"),
     Mistake("area vertex far away", "area.enu_m[0]", [-1e9, -800.0], "area.enu_m[0]", "[-1000000000.0, -800.0]"),

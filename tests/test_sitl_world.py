@@ -86,6 +86,24 @@ def test_lag_approaches_command() -> None:
     assert fleet.yaw_rate_rad_s[0] == pytest.approx(0.3 * (1 - math.exp(-2.0)))
 
 
+def test_the_speed_setpoint_slews_to_a_new_command_at_the_autopilots_rate() -> None:
+    """PX4 fixed wings: the airspeed setpoint moves at 1 m/s^2 (then the lag, none here)."""
+    params = AirframeParams(14.0, 28.0, 0.3, speed_slew_m_s2=1.0)
+    fleet = FleetDynamics([0.0], [0.0], [0.0], 18.0, params)
+    fleet.command(27.0, 0.0)
+    for _ in range(40):
+        fleet.step(0.1)
+    assert fleet.speed_m_s[0] == pytest.approx(22.0)
+    for _ in range(60):
+        fleet.step(0.1)
+    assert fleet.speed_m_s[0] == pytest.approx(27.0)
+    fleet.command(18.0, 0.0)
+    fleet.step(2.0)
+    assert fleet.speed_m_s[0] == pytest.approx(25.0)
+    with pytest.raises(ValueError, match="speed_slew_m_s2"):
+        AirframeParams(14.0, 28.0, 0.3, speed_slew_m_s2=0.0)
+
+
 def test_nan_command_keeps_previous() -> None:
     fleet = FleetDynamics([0.0, 0.0], [0.0, 0.0], [0.0, 0.0], 18.0, PLANE)
     fleet.command([20.0, 22.0], [0.1, 0.2])

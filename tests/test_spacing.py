@@ -247,6 +247,21 @@ def test_a_neighbour_out_of_range_means_too_long_only_after_the_whole_window() -
     assert wide.estimate(142.5, alone_means_too_long=True).curve_too_long
 
 
+def test_a_fleet_whose_autopilots_slew_their_speed_allocates_on_its_first_curve() -> None:
+    """PX4 fixed wings move their airspeed setpoint at 1 m/s^2: the world flies that slew (from
+    the mission), the polish gain is capped to it, and n = 8 allocates on the first curve
+    (with the default gain the same seed fails at the iteration cap)."""
+    from ata_companion import lockstep
+    from ata_companion.commands.common import load_with_overrides, with_vehicle_value
+
+    mission = with_vehicle_value(load_with_overrides(None, "8"), "speed_slew_m_s2", 1.0)
+    world = lockstep.make_world(mission, 8, 1)
+    assert world.fleet.params.speed_slew_m_s2 == 1.0
+    summary = lockstep.simulate(mission, 8, 1).summary
+    assert summary["outcome"] == "allocated" and summary["correct"], summary["reason"]
+    assert summary["iterations"] == summary["min_iterations"] == 1
+
+
 def test_the_phase_steering_pulls_to_the_middle_of_the_slot_at_the_pinning_rate() -> None:
     band = SpeedBand(V_F, K_UP * V_F)
     slot_m, h = 84.0, 1e-3

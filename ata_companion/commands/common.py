@@ -39,6 +39,13 @@ FAULTS_HELP = f"fault profiles, combined left to right: {', '.join(known_profile
 FLEET_SIZE_HINT_HELP = "override the mission's ata.fleet_size_hint (none: start on the largest curve)"
 
 
+def with_vehicle_value(mission: Mission, key: str, value: float) -> Mission:
+    """The mission with ``vehicle.<key>`` set, through its document (so its reports keep it)."""
+    document = dict(mission.document)
+    document["vehicle"] = {**dict(document.get("vehicle") or {}), key: value}
+    return parse_mission(document, mission.path)
+
+
 def load_with_overrides(config: str | None, fleet_size_hint: str | None) -> Mission:
     """The mission file, with the command line's fleet-size hint if one was given."""
     mission = load_mission(config)

@@ -29,6 +29,10 @@ class VehicleLimits:
     max_yaw_rate_rad_s: float
     speed_up_factor: float
     fixed_wing: bool = True
+    speed_slew_m_s2: float | None = None
+    """How fast the autopilot moves its own speed setpoint towards the one commanded (None: at
+    once). PX4 fixed wings slew the airspeed setpoint at 1 m/s^2 (``ASPD_SP_SLEW_RATE``): the
+    polish gain is capped to it (``plan.polish_gain_1_s``), and the simulators fly it."""
 
     @property
     def min_turn_radius_m(self) -> float:

@@ -247,6 +247,26 @@ SPAN_NOISE_FACTOR = 0.5
 """The span of four gaps carries the same two range errors as the pair's two: half the noise in n."""
 
 
+def polish_gain_1_s(spec: MissionSpec) -> float:
+    """The polish gain's start: ``ata.polish_gain_1_s``, capped by the autopilot's speed slew.
+
+    The proportional law's time constant is 1 / K. An autopilot that moves its speed setpoint
+    at ``vehicle.speed_slew_m_s2`` takes (k_up - 1) v_f / slew to cross the law's band, and a
+    law faster than that rings: the aircraft is still slewing to one edge of the band when its
+    command has gone to the other. PX4 fixed wings slew at 1 m/s^2, 9 s across the built-in
+    airframe's 18-27 m/s against the default gain's 0.5 s: in lockstep with that slew, n = 8
+    on the built-in mission (fleet-size hint 8) failed at the iteration cap or allocated on
+    the fourth curve where instant speed allocates on the first; capped, on the first. So
+    K <= slew / ((k_up - 1) v_f); the windows, planned from the gain, grow to match.
+    """
+    gain_1_s = spec.ata.polish_gain_1_s
+    vehicle = spec.vehicle
+    if vehicle.speed_slew_m_s2 is None:
+        return gain_1_s
+    band_m_s = (vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s
+    return min(gain_1_s, vehicle.speed_slew_m_s2 / band_m_s)
+
+
 def polish_gain_end(spec: MissionSpec, spans: bool, full: bool = True) -> float:
     """Where the polish gain ends, as a share of its start (``polish_gain_1_s``).
 
@@ -309,7 +329,7 @@ def slowest_wave_s(spec: MissionSpec, length_m: float, full: bool = True) -> flo
     ends = (polish_gain_end(spec, False, full), polish_gain_end(spec, True, full))
     for n, stiffness, end in ((n_pairs, 1.0, ends[0]), (n_max, SPAN_STIFFNESS, ends[1])):
         if n > n_pairs or stiffness == 1.0:
-            mean_gain_1_s = ata.polish_gain_1_s * (1.0 + end) / 2.0
+            mean_gain_1_s = polish_gain_1_s(spec) * (1.0 + end) / 2.0
             if mean_gain_1_s > 0.0:
                 slowest_s = max(slowest_s, ata.polish_decay * (n / (2.0 * math.pi)) ** 2 / (stiffness * mean_gain_1_s))
     return slowest_s

@@ -35,12 +35,13 @@ from pathlib import Path
 from typing import Any
 
 from ata_companion import lockstep, report
-from ata_companion.commands.common import FAULTS_HELP, FLEET_SIZE_HINT_HELP, faults_from_arg, load_with_overrides
+from ata_companion.commands.common import FAULTS_HELP, FLEET_SIZE_HINT_HELP, faults_from_arg, load_with_overrides, with_vehicle_value
 from ata_companion.commands.export import inline_yaml
 from ata_companion.summary import summarise
 from sitl.build import World, noise_summary
 from ata_companion.demo import pace
 from ata_companion.errors import AtaError, ConfigError
+from ata_companion.link import autopilot as ap
 from ata_companion.link.translate import LocalFrame
 from ata_companion.mission import Mission
 from ata_companion.demo.events import EventFile, FleetRecord, agent_log_phase_walls
@@ -138,7 +139,7 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         raise ConfigError("--tick-hz", "must be > 0", args.tick_hz)
     if not args.setpoint_rate >= 4.0:
         raise ConfigError("--setpoint-rate", "must be at least 4 Hz", args.setpoint_rate)
-    mission = load_with_overrides(args.config, args.fleet_size_hint)
+    mission = _for_firmware(load_with_overrides(args.config, args.fleet_size_hint), args.autopilot)
     world = lockstep.world_mission(mission)
     tick_hz = world.simulation.tick_hz if args.tick_hz is None else args.tick_hz
     if args.setpoint_rate > tick_hz:
@@ -174,6 +175,19 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         start_in_s=args.start_in, noise=noise, timeout_wall_s=args.timeout, adaptive=args.speedup == "auto",
         faults=args.faults,
     )
+
+
+def _for_firmware(mission: Mission, autopilot: str) -> Mission:
+    """The mission as the chosen firmware flies it: PX4 fixed wings slew their airspeed setpoint
+    at 1 m/s^2, which the mission must say (``vehicle.speed_slew_m_s2``, ``plan.polish_gain_1_s``);
+    a mission that says nothing, or faster, gets PX4's rate for this run, and the user is told."""
+    slew = ap.PX4_FW_AIRSPEED_SLEW_M_S2
+    declared = mission.spec.vehicle.speed_slew_m_s2
+    if autopilot != "px4" or not mission.spec.vehicle.fixed_wing or (declared is not None and declared <= slew):
+        return mission
+    print(f"ata-companion --sitl: PX4 fixed wings slew their airspeed setpoint at {slew:g} m/s^2: "
+          f"vehicle.speed_slew_m_s2 = {slew:g} for this run", file=sys.stderr)
+    return with_vehicle_value(mission, "speed_slew_m_s2", slew)
 
 
 def _speedup(text: str, vehicles: int) -> float:

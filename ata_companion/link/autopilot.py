@@ -90,6 +90,9 @@ PX4_FW_AIRSPEED_PARAM = "FW_AIRSPD_TRIM"
 PX4_FW_AIRSPEED_RESEND_M_S = 0.2
 PX4_FW_AIRSPEED_MIN_INTERVAL_S = 0.0
 PX4_FW_AIRSPEED_KEEPALIVE_S = 1.0
+PX4_FW_AIRSPEED_SLEW_M_S2 = 1.0
+"""FixedwingPositionControl slews its airspeed setpoint at this rate (``ASPD_SP_SLEW_RATE``, a
+constant of the code, not a parameter): the mission's ``vehicle.speed_slew_m_s2``."""
 
 _COPTER_MODES = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
                  9: "LAND", 16: "POSHOLD", 17: "BRAKE", 20: "GUIDED_NOGPS", 21: "SMART_RTL"}
@@ -126,6 +129,7 @@ class AutopilotProfile:
     airspeed_param: str | None = None  # PX4 fixed wing: the speed is this parameter, not a setpoint
     min_version: tuple[int, int] | None = None  # oldest firmware (major, minor) whose setpoints these are
     engage_params: tuple[str, ...] = ()  # read before engaging (the speed's original, the path's gain)
+    speed_slew_m_s2: float | None = None  # how fast the firmware moves its speed setpoint (None: at once)
 
     def in_guided(self, custom_mode: int) -> bool:
         if self.firmware == "px4":
@@ -170,6 +174,7 @@ PX4_FIXED_WING = AutopilotProfile(
     setpoint_kind="path", can_take_off=False, takeoff_altitude_amsl=True,
     airspeed_param=PX4_FW_AIRSPEED_PARAM, min_version=(1, 15),
     engage_params=(PX4_FW_AIRSPEED_PARAM, fw_path.NPFG_PERIOD_PARAM, fw_path.NPFG_DAMPING_PARAM),
+    speed_slew_m_s2=PX4_FW_AIRSPEED_SLEW_M_S2,
 )
 
 _MULTIROTOR_TYPES = frozenset({
