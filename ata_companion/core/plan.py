@@ -257,7 +257,9 @@ def polish_gain_1_s(spec: MissionSpec) -> float:
     airframe's 18-27 m/s against the default gain's 0.5 s: in lockstep with that slew, n = 8
     on the built-in mission (fleet-size hint 8) failed at the iteration cap or allocated on
     the fourth curve where instant speed allocates on the first; capped, on the first. So
-    K <= slew / ((k_up - 1) v_f); the windows, planned from the gain, grow to match.
+    K <= slew / ((k_up - 1) v_f); the windows, planned from the gain, grow to match. It is not
+    enough for 32 aircraft on the built-in 2,700 m curve, which still fail with the slew at
+    every gain tried (2, 0.5, 0.11 /s: the estimates wander over the measuring window).
     """
     gain_1_s = spec.ata.polish_gain_1_s
     vehicle = spec.vehicle
