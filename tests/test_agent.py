@@ -709,9 +709,9 @@ def test_a_lost_stream_request_is_asked_again_on_the_autopilots_clock(mission):
 def test_a_px4_fixed_wing_on_a_mission_without_its_speed_slew_is_told_to_the_operator(plane_mission, caplog, declared, warned):
     """PX4 slews its airspeed setpoint at 1 m/s^2; the polish gain comes from the mission (the
     same on every aircraft), so an agent that finds PX4 under a mission that does not say so warns."""
-    from ata_companion.commands.common import with_vehicle_value
+    from ata_companion.commands.common import with_document_value
 
-    mission = plane_mission if declared is None else with_vehicle_value(plane_mission, "speed_slew_m_s2", declared)
+    mission = plane_mission if declared is None else with_document_value(plane_mission, "vehicle", "speed_slew_m_s2", declared)
 
     async def go():
         h = AgentHarness(mission, autopilot="px4")

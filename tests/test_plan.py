@@ -244,13 +244,13 @@ def test_a_planning_wind_lengthens_the_spacing_windows_by_the_band_a_fixed_wing_
 
 def test_an_autopilot_that_slews_its_speed_caps_the_polish_gain_and_lengthens_the_windows() -> None:
     """K <= slew / ((k_up - 1) v_f): PX4's 1 m/s^2 across the built-in 18-27 m/s band is 1/9 /s."""
-    from ata_companion.commands.common import with_vehicle_value
+    from ata_companion.commands.common import with_document_value
 
     instant = load_mission(MONTEREY)
-    px4 = with_vehicle_value(instant, "speed_slew_m_s2", 1.0)
+    px4 = with_document_value(instant, "vehicle", "speed_slew_m_s2", 1.0)
     assert plan.polish_gain_1_s(instant.spec) == pytest.approx(instant.spec.ata.polish_gain_1_s)
     assert plan.polish_gain_1_s(px4.spec) == pytest.approx(1.0 / 9.0)
-    quick = with_vehicle_value(instant, "speed_slew_m_s2", 50.0)  # faster than the law: no cap
+    quick = with_document_value(instant, "vehicle", "speed_slew_m_s2", 50.0)  # faster than the law: no cap
     assert plan.polish_gain_1_s(quick.spec) == pytest.approx(instant.spec.ata.polish_gain_1_s)
     assert plan.slowest_wave_s(px4.spec, 1080.0) == pytest.approx(18.0 * plan.slowest_wave_s(instant.spec, 1080.0))
     assert plan.polish_window_s(px4.spec, 1080.0) > plan.polish_window_s(instant.spec, 1080.0)

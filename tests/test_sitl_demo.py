@@ -195,7 +195,7 @@ def test_the_fleet_record_follows_and_merges_the_agents_records() -> None:
 
 
 def test_px4_fixed_wings_fly_a_mission_that_says_how_they_slew_their_speed(capsys: pytest.CaptureFixture[str]) -> None:
-    from ata_companion.commands.common import load_with_overrides, with_vehicle_value
+    from ata_companion.commands.common import load_with_overrides, with_document_value
     from ata_companion.demo.run import _for_firmware
 
     plane = load_with_overrides(None, None)
@@ -203,7 +203,7 @@ def test_px4_fixed_wings_fly_a_mission_that_says_how_they_slew_their_speed(capsy
     px4 = _for_firmware(plane, "px4")
     assert px4.spec.vehicle.speed_slew_m_s2 == 1.0 and px4.document["vehicle"]["speed_slew_m_s2"] == 1.0
     assert "speed_slew_m_s2 = 1" in capsys.readouterr().err
-    slower = with_vehicle_value(plane, "speed_slew_m_s2", 0.5)  # the mission's own, slower rate stands
+    slower = with_document_value(plane, "vehicle", "speed_slew_m_s2", 0.5)  # the mission's own, slower rate stands
     assert _for_firmware(slower, "px4") is slower
 
 

@@ -252,9 +252,9 @@ def test_a_fleet_whose_autopilots_slew_their_speed_allocates_on_its_first_curve(
     the mission), the polish gain is capped to it, and n = 8 allocates on the first curve
     (with the default gain the same seed fails at the iteration cap)."""
     from ata_companion import lockstep
-    from ata_companion.commands.common import load_with_overrides, with_vehicle_value
+    from ata_companion.commands.common import load_with_overrides, with_document_value
 
-    mission = with_vehicle_value(load_with_overrides(None, "8"), "speed_slew_m_s2", 1.0)
+    mission = with_document_value(load_with_overrides(None, "8"), "vehicle", "speed_slew_m_s2", 1.0)
     world = lockstep.make_world(mission, 8, 1)
     assert world.fleet.params.speed_slew_m_s2 == 1.0
     summary = lockstep.simulate(mission, 8, 1).summary

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from typing import Any
 
 from ata_companion.errors import ConfigError
 from ata_companion.mission import Mission, load_mission, parse_mission
@@ -39,10 +40,16 @@ FAULTS_HELP = f"fault profiles, combined left to right: {', '.join(known_profile
 FLEET_SIZE_HINT_HELP = "override the mission's ata.fleet_size_hint (none: start on the largest curve)"
 
 
-def with_vehicle_value(mission: Mission, key: str, value: float) -> Mission:
-    """The mission with ``vehicle.<key>`` set, through its document (so its reports keep it)."""
+def with_document_value(mission: Mission, block: str, key: str, value: Any) -> Mission:
+    """The mission with ``<block>.<key>`` set (None: removed), through its document, so the
+    mission a report keeps (mission.yaml) is the one flown."""
     document = dict(mission.document)
-    document["vehicle"] = {**dict(document.get("vehicle") or {}), key: value}
+    entries = dict(document.get(block) or {})
+    if value is None:
+        entries.pop(key, None)
+    else:
+        entries[key] = value
+    document[block] = entries
     return parse_mission(document, mission.path)
 
 
@@ -60,12 +67,4 @@ def load_with_overrides(config: str | None, fleet_size_hint: str | None) -> Miss
             raise ConfigError("--fleet-size-hint", "expected a whole number or 'none'", fleet_size_hint) from None
         if hint < 2:
             raise ConfigError("--fleet-size-hint", "must be at least 2", hint)
-    # Through the document, so the mission a report keeps (mission.yaml) is the one flown.
-    document = dict(mission.document)
-    ata = dict(document.get("ata") or {})
-    if hint is None:
-        ata.pop("fleet_size_hint", None)
-    else:
-        ata["fleet_size_hint"] = hint
-    document["ata"] = ata
-    return parse_mission(document, mission.path)
+    return with_document_value(mission, "ata", "fleet_size_hint", hint)

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from ata_companion import lockstep, report
-from ata_companion.commands.common import FAULTS_HELP, FLEET_SIZE_HINT_HELP, faults_from_arg, load_with_overrides, with_vehicle_value
+from ata_companion.commands.common import FAULTS_HELP, FLEET_SIZE_HINT_HELP, faults_from_arg, load_with_overrides, with_document_value
 from ata_companion.commands.export import inline_yaml
 from ata_companion.summary import summarise
 from sitl.build import World, noise_summary
@@ -187,7 +187,7 @@ def _for_firmware(mission: Mission, autopilot: str) -> Mission:
         return mission
     print(f"ata-companion --sitl: PX4 fixed wings slew their airspeed setpoint at {slew:g} m/s^2: "
           f"vehicle.speed_slew_m_s2 = {slew:g} for this run", file=sys.stderr)
-    return with_vehicle_value(mission, "speed_slew_m_s2", slew)
+    return with_document_value(mission, "vehicle", "speed_slew_m_s2", slew)
 
 
 def _speedup(text: str, vehicles: int) -> float:
