@@ -469,6 +469,22 @@ class Agent:
             return 0.0
         return climb_rate_m_s(self._altitude_target_m(), self.view.relative_alt_m)
 
+    def _check_speed_slew(self, profile: ap.AutopilotProfile) -> None:
+        """Warn when the firmware slews its speed setpoint slower than the mission says.
+
+        The polish gain and the windows follow from the mission (``plan.polish_gain_1_s``), the
+        same on every aircraft, so the agent cannot adapt them to its own autopilot alone: it
+        tells the operator, whose mission then needs ``vehicle.speed_slew_m_s2``.
+        """
+        slew = ap.unplanned_speed_slew_m_s2(profile, self.mission.spec.vehicle)
+        if slew is None:
+            return
+        declared = self.mission.spec.vehicle.speed_slew_m_s2
+        said = "unset (at once)" if declared is None else f"{declared:g} m/s^2"
+        self.log.warning("%s moves its speed setpoint at %g m/s^2 but the mission's vehicle.speed_slew_m_s2 is %s: "
+                         "the spacing law will ring and the fleet may fly curve after curve; set "
+                         "vehicle.speed_slew_m_s2: %g in every aircraft's mission", profile.name, slew, said, slew)
+
     # -- the trigger ---------------------------------------------------------------------------
 
     def _on_tunnel(self, message: MAVLinkMessage) -> None:
@@ -535,22 +551,6 @@ class Agent:
         return [d for d in (self.driver, self._successor) if d is not None]
 
     # -- heartbeat and streams -----------------------------------------------------------
-
-    def _check_speed_slew(self, profile: ap.AutopilotProfile) -> None:
-        """Warn when the firmware slews its speed setpoint slower than the mission says.
-
-        The polish gain and the windows follow from the mission (``plan.polish_gain_1_s``), the
-        same on every aircraft, so the agent cannot adapt them to its own autopilot alone: it
-        tells the operator, whose mission then needs ``vehicle.speed_slew_m_s2``.
-        """
-        slew = profile.speed_slew_m_s2
-        declared = self.mission.spec.vehicle.speed_slew_m_s2
-        if slew is None or (declared is not None and declared <= slew):
-            return
-        said = "unset (at once)" if declared is None else f"{declared:g} m/s^2"
-        self.log.warning("%s moves its speed setpoint at %g m/s^2 but the mission's vehicle.speed_slew_m_s2 is %s: "
-                         "the spacing law will ring and the fleet may fly curve after curve; set "
-                         "vehicle.speed_slew_m_s2: %g in every aircraft's mission", profile.name, slew, said, slew)
 
     async def _prepare_plans(self) -> None:
         """Every curve's plan, in a worker thread, before the machine needs it (``prepare_every_curve``).

@@ -181,9 +181,10 @@ def _for_firmware(mission: Mission, autopilot: str) -> Mission:
     """The mission as the chosen firmware flies it: PX4 fixed wings slew their airspeed setpoint
     at 1 m/s^2, which the mission must say (``vehicle.speed_slew_m_s2``, ``plan.polish_gain_1_s``);
     a mission that says nothing, or faster, gets PX4's rate for this run, and the user is told."""
-    slew = ap.PX4_FW_AIRSPEED_SLEW_M_S2
-    declared = mission.spec.vehicle.speed_slew_m_s2
-    if autopilot != "px4" or not mission.spec.vehicle.fixed_wing or (declared is not None and declared <= slew):
+    if autopilot != "px4" or not mission.spec.vehicle.fixed_wing:
+        return mission
+    slew = ap.unplanned_speed_slew_m_s2(ap.PX4_FIXED_WING, mission.spec.vehicle)
+    if slew is None:
         return mission
     print(f"ata-companion --sitl: PX4 fixed wings slew their airspeed setpoint at {slew:g} m/s^2: "
           f"vehicle.speed_slew_m_s2 = {slew:g} for this run", file=sys.stderr)

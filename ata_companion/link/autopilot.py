@@ -38,6 +38,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from ata_companion.core.config import VehicleLimits
 from ata_companion.core.types import Setpoint
 from ata_companion.link import fw_path, translate
 from ata_companion.link.codec import AUTOPILOT_COMPONENT_ID, MAVLinkMessage, mavlink, param_name, param_set_message
@@ -195,6 +196,16 @@ def is_autopilot_heartbeat(msg: MAVLinkMessage) -> bool:
         and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
         and msg.type not in (mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
     )
+
+
+def unplanned_speed_slew_m_s2(profile: AutopilotProfile, vehicle: VehicleLimits) -> float | None:
+    """The firmware's speed slew where the mission does not plan for it (None: it does, or the
+    firmware has none): the mission's ``speed_slew_m_s2`` unset, or faster than the firmware's."""
+    slew = profile.speed_slew_m_s2
+    declared = vehicle.speed_slew_m_s2
+    if slew is None or (declared is not None and declared <= slew):
+        return None
+    return slew
 
 
 def detect_profile(heartbeat: MAVLinkMessage) -> AutopilotProfile | None:
