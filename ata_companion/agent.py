@@ -195,6 +195,7 @@ class Agent:
         self._link_lost = False
         self.setpoints_sent = 0
         self.plans_prepared: int | None = None  # how many curve plans ``_prepare_plans`` made, once done
+        self._plans_not_prepared: str | None = None  # why ``_prepare_plans`` gave up, if it did
 
     # -- public ----------------------------------------------------------------------------
 
@@ -517,7 +518,12 @@ class Agent:
             self.driver = driver
         self.log.info("trigger %08x accepted: t0 = %.3f%s", trigger.trigger_id, trigger.t0_gps_s,
                       " (a new run from where the aircraft is)" if restart else "")
-        if self.plans_prepared is None:
+        if self._plans_not_prepared is not None:
+            self.log.warning("trigger accepted without the curve plans prepared ahead (%s): the machine builds "
+                             "each on the control loop when the fleet moves to it, and a stall there of "
+                             "COM_OF_LOSS_T or GUID_TIMEOUT drops the aircraft into its failsafe",
+                             self._plans_not_prepared)
+        elif self.plans_prepared is None:
             self.log.warning("trigger accepted while the curve plans are still being prepared: the thread "
                              "building them holds the interpreter away from the control loop at times, and "
                              "a stall of COM_OF_LOSS_T or GUID_TIMEOUT drops the aircraft into its failsafe; "
@@ -563,7 +569,8 @@ class Agent:
             made = await asyncio.to_thread(prepare_every_curve, self.mission.spec)
         except Exception as exc:  # noqa: BLE001 - a plan that fails here fails in the machine too, and is reported there
             self.log.warning("curve plans not prepared ahead (%s): each is computed when the fleet moves to it", exc)
-            self._emit("plans_not_prepared", reason=str(exc))
+            self._plans_not_prepared = str(exc) or type(exc).__name__
+            self._emit("plans_not_prepared", reason=self._plans_not_prepared)
             return
         wall_s = time.perf_counter() - started_s
         self.plans_prepared = made

@@ -753,3 +753,43 @@ def test_every_curve_is_planned_off_the_control_loop_as_the_agent_starts(plane_m
     for length_m in plan.reachable_lengths_m(spec):
         plan.plan_iteration(spec, 0, length_m, 0.0)
     assert (plan.curve_for.cache_info().misses, plan.farthest_start_m.cache_info().misses) == misses
+
+
+@pytest.mark.parametrize("planner", ["busy", "broken"])
+def test_a_trigger_before_the_curve_plans_tells_the_operator_why_the_loop_may_stall(mission, monkeypatch, caplog, planner):
+    """Still building the plans, or given up on them: each warning says which, never the other's."""
+    import threading
+
+    import ata_companion.agent as agent_module
+
+    release = threading.Event()
+
+    def prepare(spec):
+        if planner == "broken":
+            raise MemoryError("no room for the plans")
+        release.wait(30.0)
+        return 0
+
+    monkeypatch.setattr(agent_module, "prepare_every_curve", prepare)
+
+    async def go():
+        h = AgentHarness(mission)
+        h.start()
+        if planner == "broken":
+            await h.until_event("plans_not_prepared")
+        await h.until_event("waiting_trigger")
+        h.send_trigger(5.0)
+        await h.until_event("trigger")
+        release.set()
+        await h.finish()
+        return h.events.of("plans_not_prepared")
+
+    with caplog.at_level(logging.WARNING, logger="ata_companion.agent"):
+        not_prepared = run(go())
+    said = [r.getMessage() for r in caplog.records if "trigger accepted w" in r.getMessage()]
+    assert len(said) == 1, said
+    if planner == "broken":
+        assert [r["reason"] for r in not_prepared] == ["no room for the plans"]
+        assert "without the curve plans prepared ahead (no room for the plans)" in said[0]
+    else:
+        assert not_prepared == [] and "still being prepared" in said[0]
