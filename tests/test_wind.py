@@ -90,3 +90,26 @@ def test_32_fixed_wings_in_wind_allocate_on_their_first_curve(monterey: Mission)
     summary = lockstep.simulate(windy, 32, 1, faults=parse_faults("wind")).summary
     assert summary["outcome"] == "allocated" and summary["correct"], summary
     assert summary["iterations"] == summary["min_iterations"] == 1
+
+
+@pytest.mark.parametrize("declared", [True, False])
+def test_an_autopilot_slewing_to_a_new_airspeed_is_not_read_as_wind(monterey: Mission, declared: bool) -> None:
+    """PX4 fixed wings move their airspeed setpoint at 1 m/s^2: the machine takes the airspeed it
+    flies from the mission's ``vehicle.speed_slew_m_s2``, not from its last command. Read as the
+    command, a 3 m/s step is a 3 m/s headwind for three seconds, which the gust filter passes on
+    into the next airspeed command (32 aircraft on 2,700 m then abstained to the iteration cap)."""
+    vehicle = dataclasses.replace(monterey.spec.vehicle, speed_slew_m_s2=1.0 if declared else None)
+    machine = AtaMachine(dataclasses.replace(monterey.spec, vehicle=vehicle), t0_s=0.0)
+    # The command in force since t = 0: 21 m/s, from 18 m/s (as ``step`` leaves it).
+    machine._air_speed_m_s, machine._air_speed_t_s, machine._air_command_m_s = 18.0, 0.0, 21.0
+    if declared:
+        assert [machine._air_speed_at(t) for t in (0.0, 1.5, 3.0, 9.0)] == [18.0, 19.5, 21.0, 21.0]
+    gusts = []
+    for k in range(60):  # still air; the autopilot slews 18 -> 21 m/s at 1 m/s^2, due east
+        t_s = 0.1 * k
+        machine.observe(OwnState(t_s, 0.0, 0.0, 0.0, min(21.0, 18.0 + t_s), 0.0))
+        gusts.append(math.hypot(*machine._gust_wind_m_s))
+    if declared:
+        assert max(gusts) < 1e-9
+    else:
+        assert max(gusts) > 1.0  # the command's airspeed read as wind: what the slew's key cures

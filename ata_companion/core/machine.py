@@ -237,7 +237,10 @@ class AtaMachine:
         self._wind_m_s = (0.0, 0.0)  # mean (east, north), from ground velocity minus air velocity
         self._gust_wind_m_s = (0.0, 0.0)  # the same, following the gusts
         self._window_wind: tuple[float, float, float, float] = (math.nan, 0.0, 0.0, 0.0)  # (t_measure_s, s, e*s, n*s)
-        self._air_speed_m_s: float | None = None  # the last airspeed commanded
+        # The airspeed the autopilot flies (``_air_speed_at``): at _air_speed_t_s, and the command since.
+        self._air_speed_m_s: float | None = None
+        self._air_speed_t_s = 0.0
+        self._air_command_m_s = 0.0
         self._position = _AlongTrackSmoother()
         self._check_counter = 0
         # Step 4's tracks on Q_k: (x_m, y_m, s_m, t_s last seen, s_m, t_s and scan first seen, hits, counted)
@@ -277,19 +280,20 @@ class AtaMachine:
     def _estimate_wind(self, previous: OwnState | None, own: OwnState) -> None:
         """The wind a fixed wing flies in: its ground velocity (GPS) minus its air velocity.
 
-        The air velocity is the airspeed last commanded along the nose; a multirotor's
-        velocity loop holds ground velocity itself, so it needs no estimate. Two filters of
-        the same samples: the mean wind (``WIND_FILTER_S``) sets the speed band, the gusty one
-        (``GUST_FILTER_S``) the airspeed.
+        The air velocity is the airspeed the autopilot flies along the nose (``_air_speed_at``);
+        a multirotor's velocity loop holds ground velocity itself, so it needs no estimate. Two
+        filters of the same samples: the mean wind (``WIND_FILTER_S``) sets the speed band, the
+        gusty one (``GUST_FILTER_S``) the airspeed.
         """
         vehicle = self.mission.vehicle
-        if not vehicle.fixed_wing or own.course_rad is None or self._air_speed_m_s is None or previous is None:
+        air_speed_m_s = self._air_speed_at(own.t_s)
+        if not vehicle.fixed_wing or own.course_rad is None or air_speed_m_s is None or previous is None:
             return
         dt_s = own.t_s - previous.t_s
         if not 0.0 < dt_s <= STALE_FIX_S:
             return
-        sample_e = own.speed_m_s * math.cos(own.course_rad) - self._air_speed_m_s * math.cos(own.heading_rad)
-        sample_n = own.speed_m_s * math.sin(own.course_rad) - self._air_speed_m_s * math.sin(own.heading_rad)
+        sample_e = own.speed_m_s * math.cos(own.course_rad) - air_speed_m_s * math.cos(own.heading_rad)
+        sample_n = own.speed_m_s * math.sin(own.course_rad) - air_speed_m_s * math.sin(own.heading_rad)
         gain = -math.expm1(-dt_s / WIND_FILTER_S)
         e, n = self._wind_m_s
         self._wind_m_s = (e + gain * (sample_e - e), n + gain * (sample_n - n))
@@ -302,6 +306,25 @@ class AtaMachine:
             if start_s != current.t_measure_s:
                 start_s, seconds, sum_e, sum_n = current.t_measure_s, 0.0, 0.0, 0.0
             self._window_wind = (start_s, seconds + dt_s, sum_e + sample_e * dt_s, sum_n + sample_n * dt_s)
+
+    def _air_speed_at(self, t_s: float) -> float | None:
+        """The airspeed the autopilot flies at ``t_s``: the last command, reached at the
+        mission's ``vehicle.speed_slew_m_s2`` (at once without one); None before any command.
+
+        Taking the command itself for the airspeed while the autopilot still slews to it reads
+        the difference as wind: PX4 fixed wings move at 1 m/s^2, so a 3 m/s change is a 3 m/s
+        gust for three seconds, which the gust filter (2 s) passes into the next airspeed
+        command and the law chases. 32 aircraft on the built-in 2,700 m curve, every autopilot
+        slewing and no wind, then estimated n between 31.0 and 32.3 over a measuring window and
+        abstained curve after curve to the iteration cap.
+        """
+        if self._air_speed_m_s is None:
+            return None
+        slew_m_s2 = self.mission.vehicle.speed_slew_m_s2
+        if slew_m_s2 is None:
+            return self._air_command_m_s
+        reach_m_s = slew_m_s2 * max(0.0, t_s - self._air_speed_t_s)
+        return min(max(self._air_command_m_s, self._air_speed_m_s - reach_m_s), self._air_speed_m_s + reach_m_s)
 
     def _measured_wind_m_s(self) -> float:
         """The mean wind speed over this curve's measuring window (the 20 s one without it)."""
@@ -478,7 +501,10 @@ class AtaMachine:
         self._last_step_s = now_s
         setpoint = self._setpoint(now_s)
         if setpoint is not None:
-            self._air_speed_m_s = setpoint.speed_m_s
+            flown_m_s = self._air_speed_at(now_s)
+            self._air_speed_m_s = setpoint.speed_m_s if flown_m_s is None else flown_m_s
+            self._air_speed_t_s = now_s
+            self._air_command_m_s = setpoint.speed_m_s
             self._outputs.append(setpoint)
         outputs, self._outputs = self._outputs, []
         return outputs
