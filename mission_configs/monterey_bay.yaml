@@ -53,8 +53,8 @@ vehicle:
   max_yaw_rate_deg_s: 17.2
   speed_up_factor: 1.5
   # How fast the autopilot moves its speed setpoint to a new command (default: at once). PX4
-  # fixed wings slew their airspeed setpoint at 1 m/s^2: say so, and the polish gain and the
-  # windows are planned for it (ata-companion --sitl --autopilot px4 sets it for its run).
+  # fixed wings slew their airspeed setpoint at 1 m/s^2: say so, or each aircraft reads its
+  # slews as wind (ata-companion --sitl --autopilot px4 sets it for its run).
   #   speed_slew_m_s2: 1.0
 
 radar:

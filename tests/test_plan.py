@@ -242,18 +242,27 @@ def test_a_planning_wind_lengthens_the_spacing_windows_by_the_band_a_fixed_wing_
     assert plan.spacing_window_s(copter, length_m) == pytest.approx(plan.spacing_window_s(spec, length_m))
 
 
-def test_an_autopilot_that_slews_its_speed_caps_the_polish_gain_and_lengthens_the_windows() -> None:
-    """K <= slew / ((k_up - 1) v_f): PX4's 1 m/s^2 across the built-in 18-27 m/s band is 1/9 /s."""
+def test_an_autopilot_that_slews_its_speed_lowers_the_polish_gain_as_far_as_each_curve_allows() -> None:
+    """K <= slew / ((k_up - 1) v_f), PX4's 1 m/s^2 across the built-in 18-27 m/s band being
+    1/9 /s, but no lower than lets the curve's slowest wave settle in its longest polish."""
     from ata_companion.commands.common import with_document_value
 
     instant = load_mission(MONTEREY)
     px4 = with_document_value(instant, "vehicle", "speed_slew_m_s2", 1.0)
-    assert plan.polish_gain_1_s(instant.spec) == pytest.approx(instant.spec.ata.polish_gain_1_s)
-    assert plan.polish_gain_1_s(px4.spec) == pytest.approx(1.0 / 9.0)
-    quick = with_document_value(instant, "vehicle", "speed_slew_m_s2", 50.0)  # faster than the law: no cap
-    assert plan.polish_gain_1_s(quick.spec) == pytest.approx(instant.spec.ata.polish_gain_1_s)
-    assert plan.slowest_wave_s(px4.spec, 1080.0) == pytest.approx(18.0 * plan.slowest_wave_s(instant.spec, 1080.0))
-    assert plan.polish_window_s(px4.spec, 1080.0) > plan.polish_window_s(instant.spec, 1080.0)
+    ata = instant.spec.ata
+    for length_m in (1080.0, 2700.0, 8187.0):
+        assert plan.polish_gain_1_s(instant.spec, length_m) == ata.polish_gain_1_s
+        gain_1_s = plan.polish_gain_1_s(px4.spec, length_m)
+        assert 1.0 / 9.0 <= gain_1_s <= ata.polish_gain_1_s
+        longest_s = ata.max_polish_fraction * plan.spacing_window_s(px4.spec, length_m)
+        if gain_1_s > 1.0 / 9.0:  # raised just enough: the slowest wave fills the longest polish
+            assert plan.slowest_wave_s(px4.spec, length_m) == pytest.approx(min(longest_s, plan.slowest_wave_s(instant.spec, length_m) * ata.polish_gain_1_s / gain_1_s))
+        assert plan.polish_window_s(px4.spec, length_m) >= plan.polish_window_s(instant.spec, length_m)
+    # Short curves get the lowest gains, the largest about the mission's whole gain.
+    gains = [plan.polish_gain_1_s(px4.spec, length_m) for length_m in (1080.0, 2700.0, 8187.0)]
+    assert gains[0] < 0.5 < gains[1] < gains[2] <= ata.polish_gain_1_s
+    quick = with_document_value(instant, "vehicle", "speed_slew_m_s2", 50.0)  # faster than the law: the mission's gain
+    assert plan.polish_gain_1_s(quick.spec, 1080.0) == ata.polish_gain_1_s
 
 
 def test_fleet_size_hint_starts_short() -> None:

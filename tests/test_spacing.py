@@ -249,8 +249,8 @@ def test_a_neighbour_out_of_range_means_too_long_only_after_the_whole_window() -
 
 def test_a_fleet_whose_autopilots_slew_their_speed_allocates_on_its_first_curve() -> None:
     """PX4 fixed wings move their airspeed setpoint at 1 m/s^2: the world flies that slew (from
-    the mission), the polish gain is capped to it, and n = 8 allocates on the first curve
-    (with the default gain the same seed fails at the iteration cap)."""
+    the mission), each machine takes the airspeed it flies from it, and n = 8 allocates on the
+    first curve (taking its commands for its airspeed, the same seed fails at the iteration cap)."""
     from ata_companion import lockstep
     from ata_companion.commands.common import load_with_overrides, with_document_value
 

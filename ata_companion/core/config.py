@@ -32,7 +32,9 @@ class VehicleLimits:
     speed_slew_m_s2: float | None = None
     """How fast the autopilot moves its own speed setpoint towards the one commanded (None: at
     once). PX4 fixed wings slew the airspeed setpoint at 1 m/s^2 (``ASPD_SP_SLEW_RATE``): the
-    polish gain is capped to it (``plan.polish_gain_1_s``), and the simulators fly it."""
+    machine takes the airspeed flown to be its command reached at that rate, so the slew is not
+    read as wind (``AtaMachine._air_speed_at``), the polish gain is lowered to what the slew
+    follows as far as each curve allows (``plan.polish_gain_1_s``), and the simulators fly it."""
 
     @property
     def min_turn_radius_m(self) -> float:

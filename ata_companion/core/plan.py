@@ -247,26 +247,34 @@ SPAN_NOISE_FACTOR = 0.5
 """The span of four gaps carries the same two range errors as the pair's two: half the noise in n."""
 
 
-def polish_gain_1_s(spec: MissionSpec) -> float:
-    """The polish gain's start: ``ata.polish_gain_1_s``, capped by the autopilot's speed slew.
+def polish_gain_1_s(spec: MissionSpec, length_m: float, full: bool = True) -> float:
+    """The polish gain's start on a curve: ``ata.polish_gain_1_s``, lowered to what an autopilot
+    that slews its speed setpoint can follow, but never below what the curve's slowest wave needs.
 
-    The proportional law's time constant is 1 / K. An autopilot that moves its speed setpoint
-    at ``vehicle.speed_slew_m_s2`` takes (k_up - 1) v_f / slew to cross the law's band, and a
-    law faster than that rings: the aircraft is still slewing to one edge of the band when its
-    command has gone to the other. PX4 fixed wings slew at 1 m/s^2, 9 s across the built-in
-    airframe's 18-27 m/s against the default gain's 0.5 s: in lockstep with that slew, n = 8
-    on the built-in mission (fleet-size hint 8) failed at the iteration cap or allocated on
-    the fourth curve where instant speed allocates on the first; capped, on the first. So
-    K <= slew / ((k_up - 1) v_f); the windows, planned from the gain, grow to match. It is not
-    enough for 32 aircraft on the built-in 2,700 m curve, which still fail with the slew at
-    every gain tried (2, 0.5, 0.11 /s: the estimates wander over the measuring window).
+    An autopilot that moves its speed setpoint at ``vehicle.speed_slew_m_s2`` takes
+    (k_up - 1) v_f / slew to cross the law's band (9 s for PX4 fixed wings, 1 m/s^2, across the
+    built-in 18-27 m/s), and a law faster than that chases its own lag, in wind above all: the
+    airspeed that holds a ground speed swings by the wind around every turn, which takes most
+    of that slew already. So K <= slew / ((k_up - 1) v_f). But the polish lasts at most
+    ``max_polish_fraction`` of Lemma 2's window, and the slowest wave of a dense fleet on a long
+    curve needs a stiffer law to settle in it (``slowest_wave_s`` ~ 1 / K): the gain rises to
+    that. In lockstep with PX4's slew on the built-in mission (every machine taking the airspeed
+    it flies from the slew, ``AtaMachine._air_speed_at``): n = 8 in ``wind`` allocated 19 of 20
+    seeds at 1/9 /s and 9 of 20 at 2 /s; 32 aircraft on 2,700 m, 8 of 11 at 1/9 /s (the rest at
+    the iteration cap, "n unstable over the window") and 10 of 10 at 0.5 /s.
     """
     gain_1_s = spec.ata.polish_gain_1_s
     vehicle = spec.vehicle
     if vehicle.speed_slew_m_s2 is None:
         return gain_1_s
-    band_m_s = (vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s
-    return min(gain_1_s, vehicle.speed_slew_m_s2 / band_m_s)
+    followed_1_s = vehicle.speed_slew_m_s2 / ((vehicle.speed_up_factor - 1.0) * vehicle.cruise_speed_m_s)
+    if followed_1_s >= gain_1_s:
+        return gain_1_s
+    longest_polish_s = spec.ata.max_polish_fraction * spacing_window_s(spec, length_m)
+    if not longest_polish_s > 0.0:
+        return gain_1_s
+    settling_1_s = followed_1_s * _slowest_wave_at_s(spec, length_m, full, followed_1_s) / longest_polish_s
+    return min(gain_1_s, max(followed_1_s, settling_1_s))
 
 
 def polish_gain_end(spec: MissionSpec, spans: bool, full: bool = True) -> float:
@@ -323,6 +331,11 @@ def slowest_wave_s(spec: MissionSpec, length_m: float, full: bool = True) -> flo
     d_min; the slowest mode is that fleet's, or the densest one whose second neighbours are
     out of range, whichever is slower: ~ L_k^2 either way.
     """
+    return _slowest_wave_at_s(spec, length_m, full, polish_gain_1_s(spec, length_m, full))
+
+
+def _slowest_wave_at_s(spec: MissionSpec, length_m: float, full: bool, gain_1_s: float) -> float:
+    """``slowest_wave_s`` for a polish gain starting at ``gain_1_s``."""
     ata = spec.ata
     n_max = length_m / ata.min_spacing_m
     reach_m = ata.spacing_limit_fraction * spec.sensors.radar_range_m
@@ -331,7 +344,7 @@ def slowest_wave_s(spec: MissionSpec, length_m: float, full: bool = True) -> flo
     ends = (polish_gain_end(spec, False, full), polish_gain_end(spec, True, full))
     for n, stiffness, end in ((n_pairs, 1.0, ends[0]), (n_max, SPAN_STIFFNESS, ends[1])):
         if n > n_pairs or stiffness == 1.0:
-            mean_gain_1_s = polish_gain_1_s(spec) * (1.0 + end) / 2.0
+            mean_gain_1_s = gain_1_s * (1.0 + end) / 2.0
             if mean_gain_1_s > 0.0:
                 slowest_s = max(slowest_s, ata.polish_decay * (n / (2.0 * math.pi)) ** 2 / (stiffness * mean_gain_1_s))
     return slowest_s

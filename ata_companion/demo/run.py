@@ -179,7 +179,8 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
 
 def _for_firmware(mission: Mission, autopilot: str) -> Mission:
     """The mission as the chosen firmware flies it: PX4 fixed wings slew their airspeed setpoint
-    at 1 m/s^2, which the mission must say (``vehicle.speed_slew_m_s2``, ``plan.polish_gain_1_s``);
+    at 1 m/s^2, which the mission must say (``vehicle.speed_slew_m_s2``, the airspeed the machine
+    takes its autopilot to fly);
     a mission that says nothing, or faster, gets PX4's rate for this run, and the user is told."""
     if autopilot != "px4" or not mission.spec.vehicle.fixed_wing:
         return mission
