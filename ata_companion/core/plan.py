@@ -260,8 +260,10 @@ def polish_gain_1_s(spec: MissionSpec, length_m: float, full: bool = True) -> fl
     curve needs a stiffer law to settle in it (``slowest_wave_s`` ~ 1 / K): the gain rises to
     that. In lockstep with PX4's slew on the built-in mission (every machine taking the airspeed
     it flies from the slew, ``AtaMachine._air_speed_at``): n = 8 in ``wind`` allocated 19 of 20
-    seeds at 1/9 /s and 9 of 20 at 2 /s; 32 aircraft on 2,700 m, 8 of 11 at 1/9 /s (the rest at
-    the iteration cap, "n unstable over the window") and 10 of 10 at 0.5 /s.
+    seeds at 1/9 /s and 9 of 20 at 2 /s; 32 aircraft on 2,700 m without wind 8 of 11 at 1/9 /s
+    (the rest at the iteration cap, "n unstable over the window") and 8 of 8 on the first curve
+    with this rule (0.63-0.70 /s there, 0.25-0.28 /s on n = 8's 1,080 m). In wind they still
+    take 6-8 curves at every gain tried: the slew cannot follow the airspeed a turn asks for.
     """
     gain_1_s = spec.ata.polish_gain_1_s
     vehicle = spec.vehicle
