@@ -39,8 +39,9 @@ def summarise(
     - "allocated" only when every aircraft still flying committed in the same iteration and
       none of them reported a member of its subtask lost;
     - "degraded" when one did (``short`` says which subtasks), or when an aircraft was lost
-      after the fleet had decided: the allocation is then one the fleet cannot mend without
-      a re-trigger. A loss no other aircraft saw (``unseen_losses``: the only member of its
+      after the fleet had decided, on the flight whose decisions it kept (a retry after the
+      loss counted the fleet without it): the allocation is then one the fleet cannot mend
+      without a re-trigger. A loss no other aircraft saw (``unseen_losses``: the only member of its
       subtask, say) is still no secret: its ground station lost its link and its last
       STATUSTEXT said what it was assigned;
     - "degraded" too when an aircraft never took control (its agent's ``failed`` record has no
@@ -68,11 +69,6 @@ def summarise(
     records = latest_run(records)
     gone = {int(rec["vehicle"]) for rec in lost}
     started_s = max((rec["t0_s"] for rec in records if rec.get("event") == "trigger"), default=None)
-    late_losses = [
-        rec for rec in lost
-        if (started_s is None or rec.get("time_s") is None or rec["time_s"] >= started_s)  # lost in this run
-        and _had_decided(records, int(rec["vehicle"]), rec.get("t_s"))
-    ]
     not_engaged = _not_engaged(records, gone)
     released = _released_before_commit(records, gone)
     flying = vehicles - len(gone) - len(not_engaged)
@@ -106,6 +102,14 @@ def summarise(
             allocation[rec["subtask_id"]] += 1
     committed_in = {rec.get("iteration") for rec in assigned.values()}
     iterations = [i for i in committed_in | {rec.get("iteration") for rec in failed.values()} if i is not None]
+    # A loss after the aircraft had decided, on the flight whose decisions the fleet kept: an
+    # earlier flight's decision was undone by the retry, which counted the fleet without it.
+    kept_iteration = min((i for i in committed_in if i is not None), default=0)
+    late_losses = [
+        rec for rec in lost
+        if (started_s is None or rec.get("time_s") is None or rec["time_s"] >= started_s)  # lost in this run
+        and _had_decided(records, int(rec["vehicle"]), rec.get("t_s"), kept_iteration)
+    ]
     unseen = [dict(rec) for rec in late_losses] if late_losses and not short else []
     if (short or late_losses) and stopped is None:
         outcome, reason = "degraded", _degraded_reason(short, late_losses)
@@ -176,10 +180,12 @@ def phase_times(records: Iterable[Mapping[str, Any]]) -> list[dict[str, float]]:
     return [dict(sorted(first.get(k, {}).items(), key=lambda item: item[1])) for k in range(max(first, default=-1) + 1)]
 
 
-def _had_decided(records: Iterable[Mapping[str, Any]], vehicle: int, t_s: float | None) -> bool:
-    """Had ``vehicle`` decided on a subtask (or committed) by ``t_s``?"""
+def _had_decided(records: Iterable[Mapping[str, Any]], vehicle: int, t_s: float | None, iteration: int) -> bool:
+    """Had ``vehicle`` decided on a subtask (or committed) by ``t_s``, on curve ``iteration`` or later?"""
     for rec in records:
         if rec.get("vehicle") != vehicle or (t_s is not None and (rec.get("t_s") or 0.0) > t_s):
+            continue
+        if (rec.get("iteration") or 0) < iteration:
             continue
         if rec.get("event") == "assigned" or (rec.get("event") == "decision" and not rec.get("abstained")):
             return True

@@ -68,3 +68,23 @@ def test_an_aircraft_released_before_it_committed_is_named_and_no_allocation_pas
 def _in_time_order(records: list[dict[str, Any]], *more: dict[str, Any]) -> list[dict[str, Any]]:
     """As the shells write them: in time order (the demo merges its agents' files so)."""
     return sorted([*records, *more], key=lambda r: r.get("time_s") or 0.0)
+
+
+def test_a_loss_after_a_decision_the_fleet_then_retried_is_not_held_against_its_recount(tiny: Mission) -> None:
+    """Aircraft 4 decided on the first curve and was lost in its check; the check failed, the
+    fleet flew a second curve and its three allocated L(3) there. Their count no longer held
+    aircraft 4, so nothing is short (n = 64, lost@check seed 11 read `degraded` on that)."""
+    survivors = _three_allocated(tiny)
+    first = next(r for r in survivors if r["event"] == "decision")
+    t0_s = first["time_s"] - first["t_s"]
+    decided = record("decision", 4, first["time_s"], t0_s, iteration=0, abstained=False, reason="n = 4.0",
+                     n_estimate=4, n_estimate_raw=4.0, index_on_curve=3, subtask_id=None, curve_too_long=False)
+    lost = [{"vehicle": 4, "t_s": first["t_s"] + 5.0, "time_s": first["time_s"] + 5.0, "phase": "check_grown"}]
+    for kept_iteration, outcome in ((1, "allocated"), (0, "degraded")):
+        records = [dict(r, iteration=kept_iteration) if r["event"] == "assigned" else r for r in survivors]
+        summary = summarise(tiny, [*records, decided], vehicles=4, seed=1, world={}, t_end_s=600.0, wall_s=0.0,
+                            mode="sitl", lost=lost)
+        assert summary["outcome"] == outcome, summary
+        assert summary["expected"] == allocate(3, tiny.spec.subtasks).as_dict() == summary["allocation"]
+        assert summary["unseen_losses"] == ([] if outcome == "allocated" else lost), summary
+        assert not summary["silent_wrong"]
