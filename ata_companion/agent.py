@@ -474,9 +474,9 @@ class Agent:
         """Warn when the firmware slews its speed setpoint slower than the mission says.
 
         The machine takes the airspeed its autopilot flies from the mission
-        (``vehicle.speed_slew_m_s2``), as every simulator does, so one mission file says how the
-        whole fleet's autopilots answer: the agent tells the operator, whose mission then needs
-        the key, rather than fly a model of its own.
+        (``vehicle.speed_slew_m_s2``), and the plan's polish gain and windows follow from it
+        (``plan.polish_gain_1_s``), the same on every aircraft, so the agent cannot adapt them
+        to its own autopilot alone: it tells the operator, whose mission then needs the key.
         """
         slew = ap.unplanned_speed_slew_m_s2(profile, self.mission.spec.vehicle)
         if slew is None:
@@ -484,8 +484,8 @@ class Agent:
         declared = self.mission.spec.vehicle.speed_slew_m_s2
         said = "unset (at once)" if declared is None else f"{declared:g} m/s^2"
         self.log.warning("%s moves its speed setpoint at %g m/s^2 but the mission's vehicle.speed_slew_m_s2 is %s: "
-                         "its slews read as wind, the spacing law chases them and the fleet may fly curve after "
-                         "curve; set "
+                         "its slews read as wind, the spacing law chases them and the fleet may fly "
+                         "curve after curve; set "
                          "vehicle.speed_slew_m_s2: %g in every aircraft's mission", profile.name, slew, said, slew)
 
     # -- the trigger ---------------------------------------------------------------------------
