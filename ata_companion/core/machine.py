@@ -886,7 +886,7 @@ class AtaMachine:
         progress = min(1.0, max(0.0, progress))
         spans = math.isfinite(self._filters[2].gap_m) and math.isfinite(self._filters[3].gap_m)
         end = plan.polish_gain_end(self.mission, spans, current.full)
-        return plan.polish_gain_1_s(self.mission, current.curve.length_m, current.full) * (1.0 - (1.0 - end) * progress)
+        return current.polish_gain_1_s * (1.0 - (1.0 - end) * progress)
 
     def _slot_s(self, now_s: float) -> float:
         return _required(self._train, "the station train").slot_s(self._station_curve_now(), self.rank, now_s)

@@ -91,6 +91,8 @@ class CurvePlan:
     inner: ClosedCurve | None
     t_recount_s: float
     t_retry_s: float
+    polish_gain_1_s: float
+    """Where the polish gain starts on this curve (``polish_gain_1_s``), planned once with the windows."""
     full: bool = True
     """Lemma 2's whole spacing window (a curve flown again), or the optimistic share (its first flight)."""
 
@@ -619,6 +621,7 @@ def plan_iteration(
         inner=inner,
         t_recount_s=t_recount,
         t_retry_s=t_retry,
+        polish_gain_1_s=polish_gain_1_s(spec, curve.length_m, full),
         full=full,
     )
 
