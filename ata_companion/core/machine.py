@@ -286,11 +286,11 @@ class AtaMachine:
         gusty one (``GUST_FILTER_S``) the airspeed.
         """
         vehicle = self.mission.vehicle
-        air_speed_m_s = self._air_speed_at(own.t_s)
-        if not vehicle.fixed_wing or own.course_rad is None or air_speed_m_s is None or previous is None:
+        if not vehicle.fixed_wing or own.course_rad is None or previous is None:
             return
         dt_s = own.t_s - previous.t_s
-        if not 0.0 < dt_s <= STALE_FIX_S:
+        air_speed_m_s = self._air_speed_at(own.t_s)
+        if air_speed_m_s is None or not 0.0 < dt_s <= STALE_FIX_S:
             return
         sample_e = own.speed_m_s * math.cos(own.course_rad) - air_speed_m_s * math.cos(own.heading_rad)
         sample_n = own.speed_m_s * math.sin(own.course_rad) - air_speed_m_s * math.sin(own.heading_rad)
