@@ -182,6 +182,9 @@ class Agent:
         self._airspeed_written = False  # PX4 fixed wing: FW_AIRSPD_TRIM is ours until put back
         self._engaged = False
         self._released = False
+        self._claimed = False  # the agent itself armed the aircraft or asked for its guided mode
+        self._engage_modes: frozenset[int] | None = None  # while engaging: the modes that are not a takeover
+        self._taken_over: str | None = None  # the mode someone else chose while the agent was engaging
         self._result: AgentResult | None = None
         self._internal_error: str | None = None  # set once: the agent hands back and exits
         self._status = StatusText()  # the operator's lines, through the autopilot
@@ -350,7 +353,10 @@ class Agent:
         name = profile.mode_name(event.new_custom_mode)
         self.log.info("mode %s", name)
         left = event.old_custom_mode is not None and profile.in_guided(event.old_custom_mode)
-        if left and not profile.in_guided(event.new_custom_mode) and self._engaged:
+        expected = self._engage_modes
+        if expected is not None and event.new_custom_mode not in expected and not profile.in_guided(event.new_custom_mode):
+            self._taken_over = name  # ``_until`` ends the engagement: the pilot or a failsafe has the aircraft
+        elif left and not profile.in_guided(event.new_custom_mode) and self._engaged:
             self._engaged = False
             self._streaming = False
             self._released = True
@@ -664,6 +670,8 @@ class Agent:
         try:
             if not await self._engage():
                 return await self._hand_back(AgentResult("stopped", reason="stopped while engaging"))
+        except _TakenOver:
+            self._let_go_of_engagement()
         except _Stopped:
             return await self._hand_back(AgentResult("stopped", reason="stopped while engaging"))
         except CommandRejected as exc:
@@ -699,6 +707,8 @@ class Agent:
             while not condition():
                 if self._internal_error is not None:
                     raise _InternalError
+                if self._taken_over is not None and self._engage_modes is not None:
+                    raise _TakenOver
                 if self._stop.is_set():
                     return False
                 self._wake.clear()
@@ -728,11 +738,27 @@ class Agent:
             self._emit("link_restored")
 
     async def _engage(self) -> bool:
-        """Take control at t0: take off if needed, then GUIDED/OFFBOARD. False if stopped."""
+        """Take control at t0: take off if needed, then GUIDED/OFFBOARD. False if stopped.
+
+        From the first setpoint on, a mode change the agent did not ask for (other than the
+        firmware's own take-off sequence) is the pilot or a failsafe taking the aircraft:
+        ``_TakenOver`` ends the engagement wherever it is (a climb, a retried command, PX4's
+        stream before the switch), and the agent never switches back to its mode.
+        """
         profile = self.view.profile
         assert profile is not None and self.view.system_id is not None
         if not await self._until(lambda: self._setpoint is not None):
             return False
+        modes = {profile.guided_mode, *profile.takeoff_modes}
+        if self.view.custom_mode is not None:
+            modes.add(self.view.custom_mode)  # the mode flown at t0 (the operator's choice) is no takeover
+        self._engage_modes, self._taken_over = frozenset(modes), None
+        try:
+            return await self._take_control(profile)
+        finally:
+            self._engage_modes = None
+
+    async def _take_control(self, profile: ap.AutopilotProfile) -> bool:
         await self._check_firmware(profile)
         if not self.view.airborne and not self.view.in_guided:
             await self._take_off(profile)
@@ -810,6 +836,7 @@ class Agent:
             raise _EngageFailed("on the ground and no altitude configured (--altitude-m)")
         if profile.guided_before_arming:
             await self._set_mode(profile.guided_mode)
+        self._claimed = True
         await self._command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
         self._emit("armed")
         await self._command_long(mavlink.MAV_CMD_NAV_TAKEOFF, ap.takeoff_params(profile, altitude_m, self.view.home_amsl_m))
@@ -819,6 +846,7 @@ class Agent:
     async def _set_mode(self, custom_mode: int) -> None:
         profile = self.view.profile
         assert profile is not None
+        self._claimed = self._claimed or custom_mode == profile.guided_mode
         command, params = ap.set_mode_command(profile, custom_mode)
         await self._command_long(command, params)
 
@@ -840,9 +868,21 @@ class Agent:
         await self._until(lambda: (self.view.time.now_s or start_s) - start_s >= seconds
                           or _wall_s() >= deadline_wall_s and self._link_lost)
 
+    def _let_go_of_engagement(self) -> None:
+        """The pilot or a failsafe chose a mode while the agent was engaging: released, as after
+        engaging (selecting the guided mode again resumes), and nothing is handed back."""
+        self._claimed = False
+        self._streaming = False
+        self._released = True
+        self.log.warning("%s chosen while engaging: not taking control", self._taken_over)
+        self._emit("released", mode=self._taken_over)
+
     async def _hand_back(self, result: AgentResult) -> AgentResult:
-        """Leave the aircraft to its autopilot: LOITER (ArduPilot) or HOLD (PX4), if we had it."""
-        had_control = self._engaged and self.view.in_guided
+        """Leave the aircraft to its autopilot: LOITER (ArduPilot) or HOLD (PX4), if we had it,
+        or had put it in its guided mode or armed it while engaging (a failure on the way must
+        not leave a copter armed in GUIDED on a dead setpoint stream)."""
+        had_control = (self._engaged or self._claimed) and self.view.in_guided
+        self._claimed = False
         self._engaged = False
         self._streaming = False
         profile = self.view.profile
@@ -868,6 +908,10 @@ class _EngageFailed(Exception):
 
 class _InternalError(Exception):
     """The agent's own code failed (``Agent._fail_internal`` has the reason): hand back now."""
+
+
+class _TakenOver(Exception):
+    """The pilot or a failsafe chose a mode while the agent was engaging (``Agent._engage``)."""
 
 
 class _Stopped(Exception):

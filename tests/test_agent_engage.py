@@ -1,0 +1,146 @@
+"""Taking control at t0 never fights the pilot, and a failure on the way never leaves the
+aircraft in the agent's mode."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from ata_companion.agent import EXIT_INTERNAL_ERROR, AgentConfig
+from ata_companion.link.autopilot import ARDUCOPTER
+from ata_companion.link.codec import mavlink
+from ata_companion.mission import load_mission
+from tests.harness import AgentHarness, ScriptedMachine
+from tests.missions import COPTERS
+
+SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
+TAKEOFF_ALT_M = 30.0
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return load_mission(COPTERS)
+
+
+def run(coro):
+    return asyncio.run(asyncio.wait_for(coro, 60))
+
+
+async def _taking_off(h: AgentHarness) -> None:
+    h.start()
+    await h.until_event("waiting_trigger")
+    await h.until_localised()
+    h.send_trigger(1.0)
+    await h.until_event("taking_off")
+    await h.until(lambda: h.vehicle.alt_m >= 12.0)
+
+
+def test_a_pilot_who_takes_the_copter_during_its_take_off_keeps_it(mission):
+    """The pilot switches to LOITER at 12 m of a 30 m take-off, then climbs on by hand: the
+    agent reports ``released``, sends no setpoint and never asks for GUIDED again."""
+
+    async def go():
+        h = AgentHarness(mission, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
+        await _taking_off(h)
+        commands = len(h.sent.commands())
+        h.pilot_set_mode("LOITER")
+        await h.until_event("released")
+        setpoints = len(h.sent.setpoints())
+        h.vehicle.alt_m = TAKEOFF_ALT_M  # the pilot's own climb: where the agent's take-off would end
+        await h.fly(10.0)
+        later = [m for m in h.sent.commands()[commands:] if m.command == SET_MODE]
+        sent = len(h.sent.setpoints()) - setpoints
+        mode = h.vehicle.mode_name
+        await h.finish()
+        return h, later, sent, mode
+
+    h, later, sent, mode = run(go())
+    assert h.events.values("released", "mode") == ["LOITER"]
+    assert "engaged" not in h.events.names()
+    assert later == [] and sent == 0 and mode == "LOITER"
+    assert "handed_back" not in h.events.names()  # the pilot has it: no mode is chosen for them
+
+
+def test_a_failsafe_during_the_take_off_is_a_takeover_too(mission):
+    """The autopilot's own failsafe (LAND) while the agent climbs: released, not overridden."""
+
+    async def go():
+        h = AgentHarness(mission, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
+        await _taking_off(h)
+        h.pilot_set_mode("LAND")
+        await h.until_event("released")
+        await h.fly(5.0)
+        mode = h.vehicle.mode_name
+        await h.finish()
+        return h, mode
+
+    h, mode = run(go())
+    assert h.events.values("released", "mode") == ["LAND"] and mode == "LAND"
+
+
+def test_guided_chosen_again_after_a_takeover_while_engaging_resumes_as_after_engaging(mission):
+    async def go():
+        h = AgentHarness(mission, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
+        await _taking_off(h)
+        h.pilot_set_mode("LOITER")
+        await h.until_event("released")
+        h.pilot_set_mode("GUIDED")
+        await h.until_event("resumed")
+        setpoints = len(h.sent.setpoints())
+        await h.fly(2.0)
+        sent = len(h.sent.setpoints()) - setpoints
+        await h.finish()
+        return sent
+
+    assert run(go()) >= 15
+
+
+class _RaisingWhileClimbing(ScriptedMachine):
+    """Raises in ``step`` three seconds after t0, while the agent still takes off."""
+
+    def step(self, now_s: float):
+        if now_s >= self.t0_s + 3.0:
+            raise ZeroDivisionError("injected during the take-off")
+        return super().step(now_s)
+
+
+def test_an_internal_error_during_the_take_off_hands_the_copter_back(mission):
+    """The agent put the copter in GUIDED and armed it: an error before it had engaged must
+    not leave it armed in GUIDED on a setpoint stream that never starts."""
+
+    async def go():
+        h = AgentHarness(mission, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground",
+                         machine_factory=_RaisingWhileClimbing)
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until(lambda: h.task.done())
+        return h, h.task.result()
+
+    h, result = run(go())
+    assert result.outcome == "error" and result.exit_code == EXIT_INTERNAL_ERROR
+    names = h.events.names()
+    assert "armed" in names and "engaged" not in names
+    assert names.index("failed") < names.index("handed_back") < names.index("stopped")
+    assert h.vehicle.custom_mode == ARDUCOPTER.safe_mode
+
+
+def test_px4s_own_take_off_modes_are_no_takeover(mission):
+    """PX4 climbs in TAKEOFF and holds in LOITER before the agent asks for OFFBOARD: the
+    firmware's sequence, not the pilot's."""
+
+    async def go():
+        h = AgentHarness(mission, autopilot="px4", config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until_event("engaged", seconds=60.0)
+        await h.finish()
+        return h
+
+    h = run(go())
+    names = h.events.names()
+    assert names.index("taking_off") < names.index("engaged") and "released" not in names
