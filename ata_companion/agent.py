@@ -189,6 +189,8 @@ class Agent:
         self._internal_error: str | None = None  # set once: the agent hands back and exits
         self._status = StatusText()  # the operator's lines, through the autopilot
         self._bad_input: dict[str, int] = {}  # messages the view could not take, by type
+        self._time_steps = 0  # the time map's steps and dropped samples, as last logged
+        self._time_outliers = 0
         self._wake = asyncio.Event()
         self._wake_on_tick = True  # False while the supervisor waits on nothing the clock moves
         self._stop = asyncio.Event()
@@ -312,6 +314,17 @@ class Agent:
             return
         self._guarded(self._on_view_events, message, events)
 
+    def _note_time_samples(self) -> None:
+        """Log each GPS time step the time map took, and its first dropped outlier (``TimeMap``)."""
+        time = self.view.time
+        if time.steps != self._time_steps:
+            self._time_steps = time.steps
+            self.log.warning("GPS time stepped (two SYSTEM_TIME samples agreeing): offset now %.3f s", time.offset_s or 0.0)
+        if time.outliers and not self._time_outliers:
+            self.log.warning("a SYSTEM_TIME off the clock by more than half a second and not confirmed: dropped "
+                             "(logged once; %d so far)", time.outliers)
+        self._time_outliers = time.outliers
+
     def _guarded(self, handler: Callable[..., None], *args: Any) -> None:
         try:
             handler(*args)
@@ -326,6 +339,8 @@ class Agent:
                 self._wake.set()  # the watchdog reports the link back at once
             if message.get_type() == "GLOBAL_POSITION_INT":
                 self._last_fix_wall_s = self._last_heard_wall_s
+            elif message.get_type() == "SYSTEM_TIME":
+                self._note_time_samples()
         for event in events:
             if isinstance(event, Identified):
                 self.conn.codec.system_id = event.system_id

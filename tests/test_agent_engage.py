@@ -144,3 +144,28 @@ def test_px4s_own_take_off_modes_are_no_takeover(mission):
     h = run(go())
     names = h.events.names()
     assert names.index("taking_off") < names.index("engaged") and "released" not in names
+
+
+def test_one_glitched_gps_time_does_not_stop_the_setpoints(mission):
+    """A single SYSTEM_TIME 30 s ahead while engaged: the stream goes on (it stopped for 30 s
+    and let GUID_TIMEOUT stop the copter, the clock pinned ahead by the glitch)."""
+
+    async def go():
+        h = AgentHarness(mission)
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until_event("engaged")
+        await h.fly(1.0)
+        glitch = mavlink.MAVLink_system_time_message(round((h.gps_s + 30.0) * 1e6), h.vehicle.time_boot_ms(h.now_s))
+        h.send_on_companion_link(h._rewriter.encode(glitch))
+        sent = len(h.sent.setpoints())
+        await h.fly(10.0)
+        sent = len(h.sent.setpoints()) - sent
+        timeouts = h.timeouts
+        await h.finish()
+        return sent, timeouts, h.agent.view.time.outliers
+
+    sent, timeouts, outliers = run(go())
+    assert sent >= 90 and timeouts == 0 and outliers == 1

@@ -33,7 +33,36 @@ def test_jitter_is_smoothed_and_a_real_step_is_taken():
     tm.on_system_time(round((UNIX_S + 11.010) * 1e6), 11_000)  # 10 ms of jitter
     assert tm.offset_s - (UNIX_S) == pytest.approx(0.002, abs=1e-4)
     tm.on_system_time(round((UNIX_S + 14.0) * 1e6), 12_000)  # GPS corrected by 2 s
-    assert tm.offset_s == pytest.approx(UNIX_S + 2.0)
+    assert tm.offset_s - UNIX_S == pytest.approx(0.002, abs=1e-4)  # heard once: not yet
+    tm.on_system_time(round((UNIX_S + 15.0) * 1e6), 13_000)  # and again
+    assert tm.offset_s == pytest.approx(UNIX_S + 2.0) and tm.steps == 1 and tm.outliers == 0
+
+
+def test_one_glitched_sample_neither_steps_nor_freezes_the_clock():
+    """A SYSTEM_TIME 30 s ahead, taken at once, pushed now 30 s on; the clock, which never goes
+    back, then stood still for 30 s: no control tick, so no setpoint, and every fix stale."""
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
+    tm.on_system_time(round((UNIX_S + 41.0) * 1e6), 11_000)  # one sample 30 s ahead
+    tm.on_boot_ms(11_500)
+    assert tm.now_s == pytest.approx(UNIX_S + 11.5)
+    tm.on_system_time(round((UNIX_S + 12.0) * 1e6), 12_000)
+    for boot_ms in range(12_100, 13_000, 100):
+        before = tm.now_s
+        tm.on_boot_ms(boot_ms)
+        assert tm.now_s == pytest.approx(before + 0.1)  # the clock runs on
+    assert tm.steps == 0 and tm.outliers == 1
+
+
+@pytest.mark.parametrize("time_unix_usec", [2**64 - 1, round(4_200_000_000 * 1e6)])
+def test_a_gps_time_past_2100_is_no_time(time_unix_usec):
+    tm = TimeMap()
+    tm.on_system_time(time_unix_usec, 5_000)
+    assert not tm.ready
+    tm.on_system_time(round((UNIX_S + 5.0) * 1e6), 5_000)
+    tm.on_system_time(time_unix_usec, 6_000)
+    tm.on_system_time(time_unix_usec, 7_000)  # even twice
+    assert tm.to_gps_s(7_000) == pytest.approx(UNIX_S + 7.0)
 
 
 def test_now_never_goes_backwards():

@@ -9,20 +9,29 @@ speed-up maps exactly like a real aircraft: wall time never enters.
 ``time_unix_usec`` is 0 until the autopilot's GPS has time; the map is not ready until then.
 A ``time_boot_ms`` that jumps back by more than ``reboot_tolerance_ms`` means the autopilot
 rebooted: the old offset is void until the next SYSTEM_TIME.
+
+One SYSTEM_TIME is never enough to step the clock: a corrupt or glitched sample 30 s ahead,
+taken at once, pushed ``now_s`` 30 s on, and since ``now_s`` never goes backwards the next good
+sample froze it there for 30 s (no control tick, so no setpoint, and every fix "stale"). A step
+is taken when a second sample confirms it; a time past 2100 is no GPS time at all.
 """
 
 from __future__ import annotations
 
 #: GPS time before this (2015-01-01) is an RTC that was never set, not a GPS fix.
 EARLIEST_PLAUSIBLE_UNIX_S = 1_420_070_400.0
+#: GPS time after this (2100-01-01) is a corrupt field (``time_unix_usec`` near 2^64, say).
+LATEST_PLAUSIBLE_UNIX_S = 4_102_444_800.0
 
 
 class TimeMap:
     """One aircraft's boot-clock to GPS-time map, and its autopilot "now".
 
     Small SYSTEM_TIME jitter (the two clocks are sampled a few ms apart) is smoothed; a step
-    larger than ``step_threshold_s`` is taken at once. ``now_s`` never goes backwards, since
-    the machine's windows assume monotonic time.
+    larger than ``step_threshold_s`` is taken when the next sample agrees with it (within the
+    same threshold), and a lone outlier is dropped (``outliers`` counts them, ``steps`` the
+    steps taken). ``now_s`` never goes backwards, since the machine's windows assume
+    monotonic time.
     """
 
     def __init__(
@@ -36,9 +45,12 @@ class TimeMap:
         self._step_threshold_s = step_threshold_s
         self._smoothing = smoothing
         self._offset_s: float | None = None
+        self._pending_offset_s: float | None = None  # a step heard once, waiting for a second sample
         self._latest_boot_ms: int | None = None
         self._last_now_s: float | None = None
         self.reboots = 0
+        self.steps = 0
+        self.outliers = 0
 
     @property
     def ready(self) -> bool:
@@ -58,6 +70,7 @@ class TimeMap:
         if latest is not None and time_boot_ms < latest - self._reboot_tolerance_ms:
             self.reboots += 1
             self._offset_s = None
+            self._pending_offset_s = None
             self._last_now_s = None
             self._latest_boot_ms = time_boot_ms
             return True
@@ -69,13 +82,24 @@ class TimeMap:
     def on_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         self.on_boot_ms(time_boot_ms)
         unix_s = time_unix_usec * 1e-6
-        if unix_s < EARLIEST_PLAUSIBLE_UNIX_S:
+        if not EARLIEST_PLAUSIBLE_UNIX_S <= unix_s <= LATEST_PLAUSIBLE_UNIX_S:
             return
         measured = unix_s - time_boot_ms * 1e-3
-        if self._offset_s is None or abs(measured - self._offset_s) > self._step_threshold_s:
+        if self._offset_s is None:
             self._offset_s = measured
-        else:
+        elif abs(measured - self._offset_s) <= self._step_threshold_s:
+            if self._pending_offset_s is not None:
+                self.outliers += 1  # the step heard before was a lone sample
+                self._pending_offset_s = None
             self._offset_s += self._smoothing * (measured - self._offset_s)
+        elif self._pending_offset_s is not None and abs(measured - self._pending_offset_s) <= self._step_threshold_s:
+            self._pending_offset_s = None
+            self._offset_s = measured
+            self.steps += 1
+        else:
+            if self._pending_offset_s is not None:
+                self.outliers += 1  # the step heard before was a lone sample
+            self._pending_offset_s = measured
 
     def to_gps_s(self, time_boot_ms: int) -> float | None:
         """GPS time of a message stamped ``time_boot_ms``; None until the map is ready."""
