@@ -906,9 +906,15 @@ class Agent:
             try:
                 assert self.view.system_id is not None
                 command, params = ap.set_mode_command(profile, profile.safe_mode)
-                await self.conn.command_long(self.view.system_id, command, params, ack_timeout_s=HAND_BACK_ACK_TIMEOUT_S,
-                                             attempts=3, retry_for_s=HAND_BACK_RETRY_S)
-                self._emit("handed_back", mode=name)
+                ack = await self.conn.command_long(self.view.system_id, command, params,
+                                                   ack_timeout_s=HAND_BACK_ACK_TIMEOUT_S, attempts=3,
+                                                   retry_for_s=HAND_BACK_RETRY_S, resend_while=lambda: self.view.in_guided)
+                if ack is None and self.view.custom_mode != profile.safe_mode:
+                    chosen = profile.mode_name(self.view.custom_mode or 0)
+                    self.log.warning("%s chosen while the agent handed back: left as it is", chosen)
+                    self._emit("released", mode=chosen)
+                else:
+                    self._emit("handed_back", mode=name)
             except (CommandRejected, LinkError) as exc:
                 self.log.error("could not hand back to %s: %s", name, exc)
                 self._emit("hand_back_failed", mode=name, reason=str(exc))

@@ -216,3 +216,23 @@ def test_over_udp_messages_are_handled_in_the_datagram_callback_and_survive_erro
         handled, bad_frames = asyncio.run(asyncio.wait_for(go(), 10))
     assert handled == ["HEARTBEAT", "HEARTBEAT"] and bad_frames >= 2
     assert sum("handling HEARTBEAT failed" in r.message for r in caplog.records) == 1
+
+
+def test_a_command_is_not_resent_once_it_is_no_longer_wanted():
+    """The hand-back's mode change with its ACK lost: resent only while the aircraft is still in
+    the mode it leaves, never after someone else chose another."""
+    still_guided = [True]
+
+    async def body(conn, responder):
+        async def pilot_switches():
+            await asyncio.sleep(0.05)
+            still_guided[0] = False
+
+        switch = asyncio.create_task(pilot_switches())
+        ack = await conn.command_long(1, mavlink.MAV_CMD_DO_SET_MODE, (1, 5), ack_timeout_s=0.02, attempts=50,
+                                      resend_while=lambda: still_guided[0])
+        await switch
+        return ack, len(responder.seen)
+
+    ack, sent = asyncio.run(with_responder([None] * 100, body))
+    assert ack is None and 1 <= sent <= 4  # resent while wanted (about 0.05 s / 0.02 s), then not at all

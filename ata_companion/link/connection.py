@@ -113,7 +113,8 @@ class MavConnection:
         attempts: int = 5,
         retry_for_s: float = 0.0,
         retry_wait: Callable[[float], Awaitable[None]] | None = None,
-    ) -> MAVLinkMessage:
+        resend_while: Callable[[], bool] | None = None,
+    ) -> MAVLinkMessage | None:
         """Send a COMMAND_LONG until it is acknowledged; return the accepting ACK.
 
         A lost frame or ACK is resent (``confirmation`` counts up) at least ``attempts`` times
@@ -125,6 +126,11 @@ class MavConnection:
         second of *autopilot* time, so retries keep pace with a sped-up simulator). Anything
         else raises ``CommandRejected``. ACK timeouts are wall-clock: they guard against a
         lost frame, which is a matter of the network, not of the autopilot's clock.
+
+        ``resend_while`` is asked before every resend: once it says False, the command is not
+        sent again and None is returned. A mode change is resent only while the aircraft is
+        still in the mode it leaves: with its ACK lost, a resend after the pilot (or a
+        failsafe) chose a mode of their own would switch the aircraft back out of it.
         """
         p = list(params) + [0.0] * (7 - len(params))
         key = (target_system, command)
@@ -134,6 +140,8 @@ class MavConnection:
         lost = 0
         last: MAVLinkMessage | None = None
         while True:
+            if confirmation > 0 and resend_while is not None and not resend_while():
+                return None
             waiter: asyncio.Future[MAVLinkMessage] = loop.create_future()
             self._ack_waiters[key] = waiter
             self.send(mavlink.MAVLink_command_long_message(
