@@ -69,6 +69,12 @@ PATH_LEAD_PERIODS = 0.5
 until the next replaces it (measured against the emulator: -1 % of the commanded turn rate
 without the lead, +1 % with it, the fix's own way to the agent and back included)."""
 
+BLIND_LIMIT_S = 3.0
+"""No fresh fix for this long (autopilot time) and the agent stops commanding (``fix_lost``):
+its setpoints would be steered from where the aircraft was, so the autopilot's own timeout
+(GUID_TIMEOUT, COM_OF_LOSS_T) and its own GPS failsafes take over until fixes return
+(``fix_restored``). Longer than the 2 s outages of the ``sensors`` profile, flown through."""
+
 EXIT_INTERNAL_ERROR = 3
 """Exit status when the agent's own code failed (it handed the aircraft back first)."""
 
@@ -198,6 +204,8 @@ class Agent:
         self._last_fix_wall_s: float | None = None
         self._streams = StreamKeeper(self._stream_rates_hz())  # which streams to ask for again
         self._link_lost = False
+        self._fix_fed_s: float | None = None  # autopilot time of the last fresh fix fed to the machine
+        self._blind = False  # no fresh fix for BLIND_LIMIT_S: not commanding
         self.setpoints_sent = 0
         self.plans_prepared: int | None = None  # how many curve plans ``_prepare_plans`` made, once done
         self._plans_not_prepared: str | None = None  # why ``_prepare_plans`` gave up, if it did
@@ -402,8 +410,13 @@ class Agent:
             state = self.view.own_state()
             if state is not None:
                 self._fed_fix_ms = fix_ms
+                self._fix_fed_s = now_s
                 for listener in self._listeners():
                     listener.feed(state)
+                if self._blind:
+                    self._blind = False
+                    self.log.info("fresh fixes again: commanding")
+                    self._emit("fix_restored")
         was_done = driver.done
         if driver.tick(now_s) is not None and self._setpoint is None:
             self._wake.set()  # the supervisor engages on the first setpoint
@@ -426,6 +439,13 @@ class Agent:
         profile = self.view.profile
         if profile is None or not self._commanding():
             self._gate.reset()  # whoever commands next starts from a full command
+            return
+        if self._fix_fed_s is not None and now_s - self._fix_fed_s > BLIND_LIMIT_S:
+            if not self._blind:
+                self._blind = True
+                self._gate.reset()
+                self.log.error("no fresh position fix for %.1f s: not commanding until one comes", now_s - self._fix_fed_s)
+                self._emit("fix_lost", seconds=round(now_s - self._fix_fed_s, 3))
             return
         setpoint = self._setpoint or ap.hold_setpoint(profile, now_s)
         heading_rad = self._track_rad()

@@ -66,6 +66,8 @@ SCHEMA: dict[str, dict[str, tuple[type, ...]]] = {
     "resumed": {"mode": (str,)},
     "link_lost": {},
     "link_restored": {},
+    "fix_lost": {"seconds": _NUM},
+    "fix_restored": {},
     "handed_back": {"mode": (str,)},
     "hand_back_failed": {"mode": (str,), "reason": (str,)},
     "stopped": {"outcome": (str,), "reason": (str,)},

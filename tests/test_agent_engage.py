@@ -169,3 +169,35 @@ def test_one_glitched_gps_time_does_not_stop_the_setpoints(mission):
 
     sent, timeouts, outliers = run(go())
     assert sent >= 90 and timeouts == 0 and outliers == 1
+
+
+def test_no_fresh_fix_for_three_seconds_stops_the_setpoints_until_fixes_return(mission):
+    """GPS degraded to no fix while the position stream goes on (the ticks with it): the agent
+    steered on from where the aircraft was. Now it stops commanding after 3 s, the autopilot's
+    GUID_TIMEOUT stops the copter, and commanding starts again with the fixes."""
+
+    async def go():
+        h = AgentHarness(mission)
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until_event("engaged")
+        await h.fly(2.0)
+        h.degrade_fix(mavlink.GPS_FIX_TYPE_NO_FIX)
+        await h.until_event("fix_lost")
+        lost_at = len(h.sent.setpoints())
+        await h.fly(5.0)
+        blind = len(h.sent.setpoints()) - lost_at
+        stopped = h.timeouts
+        h.degrade_fix(None)
+        await h.until_event("fix_restored")
+        back_at = len(h.sent.setpoints())
+        await h.fly(2.0)
+        back = len(h.sent.setpoints()) - back_at
+        await h.finish()
+        return h, blind, stopped, back
+
+    h, blind, stopped, back = run(go())
+    assert h.events.values("fix_lost", "seconds")[0] == pytest.approx(3.0, abs=0.3)
+    assert blind == 0 and stopped == 1 and back >= 15
