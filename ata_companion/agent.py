@@ -204,6 +204,7 @@ class Agent:
         self._last_fix_wall_s: float | None = None
         self._streams = StreamKeeper(self._stream_rates_hz())  # which streams to ask for again
         self._link_lost = False
+        self._link_closed: str | None = None  # why the autopilot link ended for good (the agent then exits non-zero)
         self._fix_fed_s: float | None = None  # autopilot time of the last fresh fix fed to the machine
         self._blind = False  # no fresh fix for BLIND_LIMIT_S: not commanding
         self.setpoints_sent = 0
@@ -299,7 +300,11 @@ class Agent:
         try:
             await self.conn.run(self._on_message)
         except LinkError as exc:
+            # A TCP peer that hung up, a serial port that failed: nothing reopens it here, and an
+            # agent left running deaf would never be restarted. Exit non-zero instead (systemd's
+            # Restart=on-failure starts it again on a fresh link; a re-trigger recovers the flight).
             self.log.error("autopilot link closed: %s", exc)
+            self._link_closed = str(exc) or type(exc).__name__
             self._wake.set()
 
     def _on_message(self, message: MAVLinkMessage) -> None:
@@ -687,6 +692,10 @@ class Agent:
                 self._result = await self._fly()
             except _InternalError:
                 self._result = await self._hand_back(AgentResult("error", reason=self._internal_error or ""))
+            except _LinkClosed:
+                reason = f"autopilot link closed: {self._link_closed}"
+                self._emit("failed", iteration=None, reason=reason)
+                self._result = await self._hand_back(AgentResult("failed", reason=reason))
             except Exception as exc:  # a bug in the supervisor itself: the same loud hand-back
                 self._fail_internal(exc)
                 self._result = await self._hand_back(AgentResult("error", reason=self._internal_error or ""))
@@ -744,6 +753,8 @@ class Agent:
                     raise _InternalError
                 if self._taken_over is not None and self._engage_modes is not None:
                     raise _TakenOver
+                if self._link_closed is not None:
+                    raise _LinkClosed
                 if self._stop.is_set():
                     return False
                 self._wake.clear()
@@ -856,6 +867,9 @@ class Agent:
         if restore is None:
             return
         system_id, name, original = restore
+        if self._link_closed is not None:
+            self.log.error("could not put %s back to %.2f: the link is closed; set it by hand", name, original)
+            return
         try:
             await self.conn.param(system_id, name, original)
             self._airspeed_written = False
@@ -921,7 +935,11 @@ class Agent:
         self._engaged = False
         self._streaming = False
         profile = self.view.profile
-        if had_control and profile is not None:
+        if had_control and profile is not None and self._link_closed is not None:
+            name = profile.mode_name(profile.safe_mode)
+            self.log.error("could not hand back to %s: the link is closed; the autopilot's own timeout acts", name)
+            self._emit("hand_back_failed", mode=name, reason="autopilot link closed")
+        elif had_control and profile is not None:
             name = profile.mode_name(profile.safe_mode)
             try:
                 assert self.view.system_id is not None
@@ -949,6 +967,10 @@ class _EngageFailed(Exception):
 
 class _InternalError(Exception):
     """The agent's own code failed (``Agent._fail_internal`` has the reason): hand back now."""
+
+
+class _LinkClosed(Exception):
+    """The autopilot link ended for good (``Agent._read_link``)."""
 
 
 class _TakenOver(Exception):

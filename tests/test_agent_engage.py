@@ -201,3 +201,24 @@ def test_no_fresh_fix_for_three_seconds_stops_the_setpoints_until_fixes_return(m
     h, blind, stopped, back = run(go())
     assert h.events.values("fix_lost", "seconds")[0] == pytest.approx(3.0, abs=0.3)
     assert blind == 0 and stopped == 1 and back >= 15
+
+
+def test_a_link_that_ends_for_good_ends_the_agent_non_zero(mission):
+    """A TCP peer that hung up or a failed serial port: the agent stayed alive and deaf, and a
+    supervisor's restart-on-failure never came. Now it says why and exits 1."""
+
+    async def go():
+        h = AgentHarness(mission)
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until_event("engaged")
+        await h.fly(1.0)
+        h.link_ap.close()
+        await h.until(lambda: h.task.done(), seconds=10.0)
+        return h, h.task.result()
+
+    h, result = run(go())
+    assert result.outcome == "failed" and result.exit_code == 1 and "link closed" in result.reason
+    assert h.events.names()[-3:] == ["failed", "hand_back_failed", "stopped"]
