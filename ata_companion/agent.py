@@ -186,6 +186,7 @@ class Agent:
         self._path_gain_1_s = fw_path.gain_from_params({})
         self._path_lead_s = PATH_LEAD_PERIODS / config.setpoint_rate_hz
         self._airspeed_written = False  # PX4 fixed wing: FW_AIRSPD_TRIM is ours until put back
+        self._restore_task: asyncio.Future[None] | None = None  # confirming it after a release
         self._engaged = False
         self._released = False
         self._claimed = False  # the agent itself armed the aircraft or asked for its guided mode
@@ -393,6 +394,8 @@ class Agent:
             self._emit("released", mode=name)
             self._put_back_airspeed()
         elif profile.in_guided(event.new_custom_mode) and self._released:
+            if self._restore_task is not None:
+                self._restore_task.cancel()  # the agent's speed is the one to fly again
             self._released = False
             self._engaged = True
             self._emit("resumed", mode=name)
@@ -472,12 +475,21 @@ class Agent:
         self.setpoints_sent += 1
 
     def _put_back_airspeed(self) -> None:
-        """The operator's FW_AIRSPD_TRIM back at once, unconfirmed: the mode flying now uses it.
-
-        ``_hand_back`` confirms it before the agent exits."""
+        """The operator's FW_AIRSPD_TRIM back at once (the mode flying now uses it), then confirmed
+        by the autopilot's echo in the background: one lost PARAM_SET on a lossy link left RTL or
+        the pilot's mode flying the spacing law's last speed until the agent exited, and by
+        default it does not. Taking control again cancels the confirmation."""
         restore = self._airspeed_to_restore()
-        if restore is not None:
-            self.conn.send(param_set_message(*restore))
+        if restore is None:
+            return
+        self.conn.send(param_set_message(*restore))
+        if self._restore_task is None or self._restore_task.done():
+            self._restore_task = asyncio.ensure_future(self._restore_airspeed())
+            self._restore_task.add_done_callback(self._restore_done)
+
+    def _restore_done(self, task: asyncio.Future[None]) -> None:
+        if not task.cancelled() and task.exception() is not None:
+            self._fail_internal(task.exception())  # type: ignore[arg-type]
 
     def _airspeed_to_restore(self) -> tuple[int, str, float] | None:
         """(system id, parameter, the operator's value) while the agent's airspeed is in the autopilot, else None."""
@@ -956,6 +968,8 @@ class Agent:
             except (CommandRejected, LinkError) as exc:
                 self.log.error("could not hand back to %s: %s", name, exc)
                 self._emit("hand_back_failed", mode=name, reason=str(exc))
+        if self._restore_task is not None and not self._restore_task.done():
+            await asyncio.wait([self._restore_task])  # the release's confirmation, not a second one beside it
         await self._restore_airspeed()
         self._emit("stopped", outcome=result.outcome, reason=result.reason)
         return result

@@ -12,7 +12,7 @@ from ata_companion.link.autopilot import ARDUCOPTER
 from ata_companion.link.codec import mavlink
 from ata_companion.mission import load_mission
 from tests.harness import AgentHarness, ScriptedMachine
-from tests.missions import COPTERS
+from tests.missions import COPTERS, MONTEREY
 
 SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
 TAKEOFF_ALT_M = 30.0
@@ -222,3 +222,37 @@ def test_a_link_that_ends_for_good_ends_the_agent_non_zero(mission):
     h, result = run(go())
     assert result.outcome == "failed" and result.exit_code == 1 and "link closed" in result.reason
     assert h.events.names()[-3:] == ["failed", "hand_back_failed", "stopped"]
+
+
+def test_a_px4_plane_released_gets_its_trim_back_even_if_the_first_param_set_is_lost():
+    """The release's PARAM_SET lost on the way (a lossy link): the agent confirms it by the
+    autopilot's echo and sends it again, so the pilot's HOLD flies the operator's trim."""
+    plane_mission = load_mission(MONTEREY)
+    from tests.test_agent import _FastTurn
+
+    async def go():
+        h = AgentHarness(plane_mission, autopilot="px4", machine_factory=_FastTurn)
+        h.start()
+        await h.until_event("waiting_trigger")
+        h.send_trigger(1.0)
+        await h.until_event("engaged")
+        await h.fly(3.0)
+        dropped = []
+
+        def first_trim_set(data: bytes) -> bool:
+            message = h._rewriter.decode(data, datagram=True)
+            if not dropped and any(m.get_type() == "PARAM_SET" and m.param_value == 18.0 for m in message):
+                dropped.append(data)
+                return True
+            return False
+
+        h.lose_sent(first_trim_set)
+        h.pilot_set_mode("HOLD")
+        await h.until_event("released")
+        await h.fly(3.0)
+        trim_m_s = h.vehicle.params["FW_AIRSPD_TRIM"][0]
+        await h.finish()
+        return dropped, trim_m_s
+
+    dropped, trim_m_s = run(go())
+    assert dropped and trim_m_s == 18.0
