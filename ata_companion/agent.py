@@ -196,6 +196,7 @@ class Agent:
         self._internal_error: str | None = None  # set once: the agent hands back and exits
         self._status = StatusText()  # the operator's lines, through the autopilot
         self._bad_input: dict[str, int] = {}  # messages the view could not take, by type
+        self._autopilots_logged = 0  # how many autopilot system ids the log has named
         self._time_steps = 0  # the time map's steps and dropped samples, as last logged
         self._time_outliers = 0
         self._wake = asyncio.Event()
@@ -355,6 +356,11 @@ class Agent:
                 self._last_fix_wall_s = self._last_heard_wall_s
             elif message.get_type() == "SYSTEM_TIME":
                 self._note_time_samples()
+        if message.get_type() == "HEARTBEAT" and len(self.view.autopilots_heard) > self._autopilots_logged:
+            self._autopilots_logged = len(self.view.autopilots_heard)
+            if self._autopilots_logged > 1 and self.config.system_id is None:
+                self.log.warning("autopilots %s heard on this link: without --system-id the agent will not take control",
+                                 ", ".join(map(str, sorted(self.view.autopilots_heard))))
         for event in events:
             if isinstance(event, Identified):
                 self.conn.codec.system_id = event.system_id
@@ -817,6 +823,7 @@ class Agent:
             self._engage_modes = None
 
     async def _take_control(self, profile: ap.AutopilotProfile) -> bool:
+        self._check_one_autopilot()
         await self._check_firmware(profile)
         if not self.view.airborne and not self.view.in_guided:
             await self._take_off(profile)
@@ -839,6 +846,16 @@ class Agent:
         self._streaming = True
         self._emit("engaged", mode=profile.mode_name(profile.guided_mode))
         return True
+
+    def _check_one_autopilot(self) -> None:
+        """Without ``--system-id`` the agent flies the first autopilot it heard; with others on
+        the link (forwarded over a shared radio network) that may be a neighbour's, which it
+        would then command through its own autopilot. So it does not take control on that guess."""
+        heard = self.view.autopilots_heard
+        if self.config.system_id is None and len(heard) > 1:
+            ids = ", ".join(map(str, sorted(heard)))
+            raise _EngageFailed(f"heard autopilots {ids} on this link and no --system-id: set it to this aircraft's "
+                                "(SYSID_THISMAV on ArduPilot, MAV_SYS_ID on PX4)")
 
     async def _check_firmware(self, profile: ap.AutopilotProfile) -> None:
         """Engage only a firmware whose offboard takes this profile's setpoints (PX4 fixed wing:

@@ -256,3 +256,38 @@ def test_a_px4_plane_released_gets_its_trim_back_even_if_the_first_param_set_is_
 
     dropped, trim_m_s = run(go())
     assert dropped and trim_m_s == 18.0
+
+
+def _heartbeat_of(system_id: int) -> bytes:
+    from ata_companion.link.codec import Codec
+
+    return Codec(system_id, mavlink.MAV_COMP_ID_AUTOPILOT1).encode(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0x81, 4, mavlink.MAV_STATE_ACTIVE, 3))
+
+
+@pytest.mark.parametrize("configured", [None, 1])
+def test_without_a_system_id_the_agent_does_not_take_control_among_several_autopilots(mission, configured):
+    """A neighbour's HEARTBEAT forwarded onto this link (a shared radio network): on a
+    first-come guess the agent could command the neighbour through its own autopilot. Without
+    ``--system-id`` it refuses, saying how to fix it; with it, it flies its own."""
+
+    async def go():
+        h = AgentHarness(mission, config=AgentConfig(system_id=configured))
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_on_companion_link(_heartbeat_of(7))
+        await h.fly(1.0)
+        h.send_trigger(1.0)
+        await h.until(lambda: "failed" in h.events.names() or "engaged" in h.events.names())
+        await h.fly(2.0)
+        await h.finish()
+        return h
+
+    h = run(go())
+    assert h.agent.view.autopilots_heard == {1, 7}
+    if configured is None:
+        assert "--system-id" in h.events.values("failed", "reason")[0] and "engaged" not in h.events.names()
+        assert not [m for m in h.sent.commands() if m.command == SET_MODE] and not h.sent.setpoints()
+    else:
+        assert "engaged" in h.events.names() and "failed" not in h.events.names()

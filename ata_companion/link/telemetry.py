@@ -92,6 +92,11 @@ class AutopilotView:
         self._position_t_s: float | None = None
         self._converted: tuple[tuple[object, float, float | None], OwnState | None] | None = None
         self.heartbeats = 0
+        self.autopilots_heard: set[int] = set()
+        """Every autopilot system id heard on this link, the configured one's or not: ArduPilot
+        forwards other systems' HEARTBEATs to every channel, so on a shared radio network a
+        companion hears its neighbours' autopilots too (``Agent`` refuses to take control on a
+        first-come guess among several)."""
 
     def is_from_autopilot(self, message: MAVLinkMessage) -> bool:
         return (
@@ -146,6 +151,7 @@ class AutopilotView:
         source = message.get_srcSystem()
         if message.get_srcComponent() != AUTOPILOT_COMPONENT_ID or source == GCS_SYSTEM_ID:
             return
+        self.autopilots_heard.add(source)
         if self.system_id is not None and source != self.system_id:
             return
         if self.profile is None:
