@@ -7,6 +7,7 @@ look like any other transport, so the agent inside is the very same code.
 from __future__ import annotations
 
 import asyncio
+import logging
 from typing import Any
 
 from ata_companion.agent import Agent, AgentResult
@@ -14,6 +15,8 @@ from ata_companion.errors import ConfigError, LinkError
 from ata_companion.link.mavsdk_backend import MavsdkTransport, mavsdk_url
 
 __all__ = ["MavsdkAgent"]
+
+LOG = logging.getLogger("ata_companion.mavsdk")
 
 
 class MavsdkAgent:
@@ -52,6 +55,7 @@ class MavsdkAgent:
                 return AgentResult("stopped", reason="stopped before an autopilot was heard")
             transport = MavsdkTransport(system)
             watcher = asyncio.ensure_future(_watch_systems(sdk, system, transport))
+            watcher.add_done_callback(_watcher_done)
             self._agent = Agent(self._mission, transport, self._radar, config=self._config, events=self._events)
             if self._stopped:
                 self._agent.stop()
@@ -59,6 +63,11 @@ class MavsdkAgent:
                 return await self._agent.run()
             finally:
                 watcher.cancel()
+
+
+def _watcher_done(task: asyncio.Future[None]) -> None:
+    if not task.cancelled() and task.exception() is not None:
+        LOG.error("MAVSDK system watch failed: %s; triggers from systems not yet heard will not be", task.exception())
 
 
 async def _watch_systems(sdk: Any, autopilot: Any, transport: MavsdkTransport) -> None:

@@ -86,3 +86,72 @@ def test_mavsdk_backend_flies_the_sitl_px4_profile(tmp_path):
     names = [e["event"] for e in _events(events)]
     assert names[-2:] == ["handed_back", "stopped"], names
     assert [e for e in _events(events) if e["event"] == "engaged"][0]["mode"] == "OFFBOARD"
+
+
+class _FakeDirect:
+    """MAVSDK's MavlinkDirect plugin as the transport uses it: what was sent, and a subscription
+    that ends when the test says so."""
+
+    sent: list = []
+    end = None
+
+    def __init__(self, system) -> None:
+        pass
+
+    async def send_message(self, message) -> None:
+        _FakeDirect.sent.append((message.message_name, json.loads(message.fields_json)))
+
+    async def send_command(self, message):
+        _FakeDirect.sent.append((message.message_name, json.loads(message.fields_json)))
+        return type("Ack", (), {"fields_json": json.dumps({"result": 0})})()
+
+    async def subscribe_message(self, name):
+        await _FakeDirect.end.wait()
+        return
+        yield
+
+
+def test_the_mavsdk_transport_sends_each_setpoint_once_in_order_and_reports_its_end(monkeypatch):
+    """Every agent setpoint is one SET_POSITION_TARGET_LOCAL_NED through MavlinkDirect, in the
+    order sent, and nothing more: MAVSDK's Offboard plugin re-sent the last one at 20 Hz, so
+    PX4's COM_OF_LOSS_T never acted when the agent stopped. The switch to OFFBOARD is a plain
+    DO_SET_MODE; the subscription's end is a LinkError for the agent."""
+    import asyncio
+
+    import mavsdk.asyncio.plugins.mavlink_direct as direct
+
+    from ata_companion.core.types import Setpoint
+    from ata_companion.errors import LinkError
+    from ata_companion.link import autopilot as ap
+    from ata_companion.link.codec import Codec, mavlink
+    from ata_companion.link.mavsdk_backend import MavsdkTransport
+
+    monkeypatch.setattr(direct, "MavlinkDirectAsync", _FakeDirect)
+    _FakeDirect.sent = []
+
+    async def go():
+        _FakeDirect.end = asyncio.Event()
+        transport = MavsdkTransport(object())
+        codec = Codec(245, 191)
+        for k in range(3):
+            for message in ap.setpoint_messages(ap.PX4_MULTICOPTER, 1, Setpoint(float(k), 5.0 + k, 0.1),
+                                                time_boot_ms=1000 + k, heading_rad=0.0):
+                transport.send(codec.encode(message))
+        command, params = ap.set_mode_command(ap.PX4_MULTICOPTER, ap.PX4_MULTICOPTER.guided_mode)
+        transport.send(codec.encode(mavlink.MAVLink_command_long_message(1, 1, command, 0, *params, 0, 0, 0, 0)))
+        await asyncio.sleep(0.3)
+        _FakeDirect.end.set()
+        try:
+            while True:
+                await asyncio.wait_for(transport.recv(), 1.0)  # the ACK first, then the end
+        except LinkError as exc:
+            ended = str(exc)
+        transport.close()
+        return ended
+
+    ended = asyncio.run(go())
+    names = [name for name, _ in _FakeDirect.sent]
+    assert names == ["SET_POSITION_TARGET_LOCAL_NED"] * 3 + ["COMMAND_LONG"]
+    assert [fields["vx"] for _, fields in _FakeDirect.sent[:3]] == pytest.approx([5.0, 6.0, 7.0])
+    assert _FakeDirect.sent[3][1]["command"] == mavlink.MAV_CMD_DO_SET_MODE
+    assert "subscription ended" in ended

@@ -5,16 +5,22 @@ MAVSDK owns the connection and its own HEARTBEAT (as a companion computer). ``Ma
 looks like any other transport to the agent: incoming messages come from MAVSDK's
 MavlinkDirect subscription and are re-encoded as MAVLink 2 frames with their original
 sender, so time mapping, the autopilot view and the trigger filter are the very same code;
-outgoing frames are turned into MAVSDK calls: a body-velocity setpoint becomes
-``offboard.set_velocity_body``, the switch to OFFBOARD ``offboard.start()``, and other
-COMMAND_LONGs go through ``mavlink_direct.send_command`` with their ACK handed back.
+outgoing frames go out one by one, in the order sent, through MavlinkDirect: a body-velocity
+setpoint as that very SET_POSITION_TARGET_LOCAL_NED (``send_message``), COMMAND_LONGs the
+switch to OFFBOARD included through ``send_command`` with their ACK handed back.
+
+Not through MAVSDK's Offboard plugin: it re-sends the last setpoint at 20 Hz from its own
+thread for as long as PX4 is in OFFBOARD, so when the agent stops commanding (its link to the
+Python side lost, a stale fix, a frozen clock) PX4 never misses a setpoint and its
+COM_OF_LOSS_T failsafe never acts: it flies the last velocity and yaw rate on, out of the
+area. Here a setpoint the agent does not send is not sent.
 
 Limits, by construction: MavlinkDirect hands over fields, not frames, so a trigger's MAVLink
-signature cannot be checked (``--signing-key`` is refused with this backend); MAVSDK
-re-sends the last offboard setpoint at 20 Hz of *wall* time on its own, which is in addition
-to the agent's own pacing in autopilot time; and only body-velocity setpoints are carried, so
-a PX4 fixed wing (global path setpoints, FW_AIRSPD_TRIM) needs the pymavlink backend: with
-this one its parameter reads go unanswered and the agent does not engage.
+signature cannot be checked (``--signing-key`` is refused with this backend); and only
+body-velocity setpoints are carried, so a PX4 fixed wing (global path setpoints,
+FW_AIRSPD_TRIM) needs the pymavlink backend: with this one its parameter reads go unanswered
+and the agent does not engage. When MAVSDK's message subscription ends, ``recv`` raises
+``LinkError`` (the agent then exits non-zero).
 """
 
 from __future__ import annotations
@@ -31,7 +37,6 @@ from ata_companion.link.codec import Codec, MAVLinkMessage, mavlink
 __all__ = ["MavsdkTransport", "mavsdk_url", "message_from_fields"]
 
 LOG = logging.getLogger("ata_companion.mavsdk")
-OFFBOARD_MAIN_MODE = 6
 #: What the agent sends a PX4 fixed wing and this backend cannot carry (said once each).
 _NOT_CARRIED = frozenset({"SET_POSITION_TARGET_GLOBAL_INT", "PARAM_REQUEST_READ", "PARAM_SET"})
 
@@ -62,23 +67,33 @@ class MavsdkTransport:
 
     def __init__(self, system: Any) -> None:
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
-        from mavsdk.asyncio.plugins.offboard import OffboardAsync
 
         self._direct = MavlinkDirectAsync(system)
-        self._offboard = OffboardAsync(system)
-        self._inbox: asyncio.Queue[bytes] = asyncio.Queue(4096)
+        self._inbox: asyncio.Queue[bytes | None] = asyncio.Queue(4096)  # None: the subscription ended
+        self._outbox: asyncio.Queue[MAVLinkMessage] = asyncio.Queue(256)
         self._codecs: dict[tuple[int, int], Codec] = {}
         self._rx = Codec()
         self._tasks: set[asyncio.Task[Any]] = set()
         self._refused: set[str] = set()
         self._reader = asyncio.ensure_future(self._read())
         self._reader.add_done_callback(self._reader_done)
+        self._sender = asyncio.ensure_future(self._send_in_order())
         self._closed = False
+        self._shut = False  # closed by the agent (not by MAVSDK)
 
     def _reader_done(self, task: asyncio.Task[Any]) -> None:
-        if not task.cancelled() and task.exception() is not None:
-            LOG.error("MAVSDK message subscription ended: %s", task.exception())
-            self._closed = True
+        if task.cancelled():
+            return
+        LOG.error("MAVSDK message subscription ended: %s", task.exception() or "no more messages")
+        self._closed = True
+        self._wake_reader()
+
+    def _wake_reader(self) -> None:
+        """Wake a ``recv`` waiting on the inbox, so it sees the end (a full inbox has data first)."""
+        try:
+            self._inbox.put_nowait(None)
+        except asyncio.QueueFull:
+            pass
 
     def listen_for_broadcasts(self, other_system: Any) -> None:
         """Hear TUNNEL broadcasts from another system (the ground station's trigger).
@@ -108,36 +123,47 @@ class MavsdkTransport:
             pass
 
     async def recv(self) -> bytes:
-        if self._closed:
-            raise LinkError("transport closed")
-        return await self._inbox.get()
+        data = None if self._closed and self._inbox.empty() else await self._inbox.get()
+        if data is None:
+            raise LinkError("MAVSDK message subscription ended" if not self._shut else "transport closed")
+        return data
 
     def send(self, data: bytes) -> None:
         for message in self._rx.decode(data, datagram=True):
-            self._spawn(self._send(message))
+            try:
+                self._outbox.put_nowait(message)
+            except asyncio.QueueFull:
+                LOG.warning("MAVSDK is not taking messages: %s dropped", message.get_type())
+
+    async def _send_in_order(self) -> None:
+        """One message at a time: a setpoint must never overtake the one sent after it."""
+        while True:
+            await self._send(await self._outbox.get())
 
     def _spawn(self, coro: Any) -> None:
         task = asyncio.ensure_future(coro)
         self._tasks.add(task)
-        task.add_done_callback(self._tasks.discard)
+        task.add_done_callback(self._listener_done)
+
+    def _listener_done(self, task: asyncio.Task[Any]) -> None:
+        """A broadcast subscription that ends is said, not lost with its exception: no trigger
+        from that system reaches the agent any more."""
+        self._tasks.discard(task)
+        if not task.cancelled():
+            LOG.error("MAVSDK broadcast subscription ended: %s; triggers from that system are not heard",
+                      task.exception() or "no more messages")
 
     async def _send(self, message: MAVLinkMessage) -> None:
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
-        from mavsdk.asyncio.plugins.offboard import VelocityBodyYawspeed
 
         kind = message.get_type()
         try:
             if kind == "SET_POSITION_TARGET_LOCAL_NED":
-                await self._offboard.set_velocity_body(VelocityBodyYawspeed(
-                    message.vx, message.vy, message.vz, math.degrees(message.yaw_rate)))
+                await self._direct.send_message(MavlinkMessage(
+                    kind, 0, 0, message.target_system, message.target_component, _fields_json(message)))
             elif kind == "COMMAND_LONG":
-                if message.command == mavlink.MAV_CMD_DO_SET_MODE and int(message.param2) == OFFBOARD_MAIN_MODE:
-                    await self._offboard.start()
-                    self._ack(message, mavlink.MAV_RESULT_ACCEPTED)
-                    return
-                fields = {name: getattr(message, name) for name in message.fieldnames}
                 ack = await self._direct.send_command(MavlinkMessage(
-                    "COMMAND_LONG", 0, 0, message.target_system, message.target_component, json.dumps(fields)))
+                    kind, 0, 0, message.target_system, message.target_component, _fields_json(message)))
                 result = json.loads(ack.fields_json).get("result", mavlink.MAV_RESULT_FAILED) if ack.fields_json else None
                 if result is not None:
                     self._ack(message, int(result))
@@ -155,10 +181,17 @@ class MavsdkTransport:
                       command.target_system, command.target_component or 1)
 
     def close(self) -> None:
-        self._closed = True
+        self._closed = self._shut = True
         self._reader.cancel()
+        self._sender.cancel()
         for task in list(self._tasks):
             task.cancel()
+        self._wake_reader()
+
+
+def _fields_json(message: MAVLinkMessage) -> str:
+    """A message's fields as MavlinkDirect takes them (JSON, by the XML field names)."""
+    return json.dumps({name: getattr(message, name) for name in message.fieldnames})
 
 
 def mavsdk_url(url: str) -> str:
