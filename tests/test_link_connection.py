@@ -236,3 +236,26 @@ def test_a_command_is_not_resent_once_it_is_no_longer_wanted():
 
     ack, sent = asyncio.run(with_responder([None] * 100, body))
     assert ack is None and 1 <= sent <= 4  # resent while wanted (about 0.05 s / 0.02 s), then not at all
+
+
+def test_many_message_ids_outside_the_dialect_are_counted_and_only_a_few_logged(caplog):
+    async def go():
+        near, far = memory_pair()
+        conn = MavConnection(near, Codec(1, 191), LOG)
+        task = asyncio.create_task(conn.run(lambda m: None))
+        codec = Codec(1, 1)
+        for msg_id in range(20_000, 20_050):
+            frame = bytearray(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
+            frame[7:10] = msg_id.to_bytes(3, "little")
+            far.send(bytes(frame))
+        while conn.unknown_received < 50:
+            await asyncio.sleep(0)
+        far.close()
+        with pytest.raises(LinkError):
+            await task
+        return conn
+
+    with caplog.at_level(logging.INFO, logger="test.connection"):
+        conn = asyncio.run(asyncio.wait_for(go(), 5))
+    assert conn.unknown_received == 50
+    assert sum("not in the dialect" in r.message for r in caplog.records) == 8

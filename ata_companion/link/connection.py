@@ -19,6 +19,11 @@ from ata_companion.link.transport import Transport
 
 __all__ = ["MavConnection"]
 
+UNKNOWN_KINDS_LOGGED = 8
+"""Distinct message ids outside the dialect logged (once each); past that only counted: line
+noise decodes into many (110 distinct ids in 20,000 random chunks), each a log line and a set
+entry for the rest of the flight."""
+
 #: Results that mean "not now": the estimator is not ready, the vehicle is busy. Retry.
 RETRYABLE_RESULTS = frozenset({
     mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
@@ -38,6 +43,7 @@ class MavConnection:
         self._param_waiters: dict[tuple[int, str], asyncio.Future[MAVLinkMessage]] = {}
         self._message_waiters: dict[tuple[int, int], asyncio.Future[MAVLinkMessage]] = {}
         self._logged_unknown: set[str] = set()
+        self.unknown_received = 0  # frames whose message id is not in the dialect
         self._logged_handler_errors: set[str] = set()
         self.received = 0
 
@@ -79,9 +85,12 @@ class MavConnection:
     def _dispatch(self, message: MAVLinkMessage, handler: Callable[[MAVLinkMessage], None]) -> None:
         kind = message.get_type()
         if kind.startswith("UNKNOWN_"):
-            if kind not in self._logged_unknown:
+            self.unknown_received += 1
+            if kind not in self._logged_unknown and len(self._logged_unknown) < UNKNOWN_KINDS_LOGGED:
                 self._logged_unknown.add(kind)
                 self._log.info("ignoring message %s, not in the dialect (logged once)", kind)
+                if len(self._logged_unknown) == UNKNOWN_KINDS_LOGGED:
+                    self._log.info("further message ids outside the dialect are counted, not logged")
             return
         message_waiter = self._message_waiters.get((message.get_srcSystem(), message.get_msgId()))
         if message_waiter is not None and not message_waiter.done():
