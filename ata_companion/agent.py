@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -74,6 +75,10 @@ BLIND_LIMIT_S = 3.0
 its setpoints would be steered from where the aircraft was, so the autopilot's own timeout
 (GUID_TIMEOUT, COM_OF_LOSS_T) and its own GPS failsafes take over until fixes return
 (``fix_restored``). Longer than the 2 s outages of the ``sensors`` profile, flown through."""
+
+RESTORE_ATTEMPTS = 4
+"""How many echoes of FW_AIRSPD_TRIM the agent waits for the operator's value in (each set
+itself resent until answered): an echo of its own last speed can arrive first."""
 
 EXIT_INTERNAL_ERROR = 3
 """Exit status when the agent's own code failed (it handed the aircraft back first)."""
@@ -190,7 +195,8 @@ class Agent:
         self._engaged = False
         self._released = False
         self._claimed = False  # the agent itself armed the aircraft or asked for its guided mode
-        self._engage_modes: frozenset[int] | None = None  # while engaging: the modes that are not a takeover
+        self._engaging = False  # between t0's first setpoint and engaged: a mode change may be a takeover
+        self._takeoff_alt_m: float | None = None  # the take-off asked for while engaging, if any
         self._taken_over: str | None = None  # the mode someone else chose while the agent was engaging
         self._result: AgentResult | None = None
         self._internal_error: str | None = None  # set once: the agent hands back and exits
@@ -388,8 +394,7 @@ class Agent:
         name = profile.mode_name(event.new_custom_mode)
         self.log.info("mode %s", name)
         left = event.old_custom_mode is not None and profile.in_guided(event.old_custom_mode)
-        expected = self._engage_modes
-        if expected is not None and event.new_custom_mode not in expected and not profile.in_guided(event.new_custom_mode):
+        if self._engaging and not self._engage_mode_expected(profile, event.new_custom_mode):
             self._taken_over = name  # ``_until`` ends the engagement: the pilot or a failsafe has the aircraft
         elif left and not profile.in_guided(event.new_custom_mode) and self._engaged:
             self._engaged = False
@@ -429,7 +434,7 @@ class Agent:
                     listener.feed(state)
                 if self._blind:
                     self._blind = False
-                    self.log.info("fresh fixes again: commanding")
+                    self.log.info("fresh fixes again")
                     self._emit("fix_restored")
         was_done = driver.done
         if driver.tick(now_s) is not None and self._setpoint is None:
@@ -712,6 +717,9 @@ class Agent:
                 self._result = await self._hand_back(AgentResult("error", reason=self._internal_error or ""))
             except _LinkClosed:
                 reason = f"autopilot link closed: {self._link_closed}"
+                final = None if self.driver is None else self.driver.final
+                if isinstance(final, Assigned):
+                    reason += f" (after the assignment to {final.subtask_id})"
                 self._emit("failed", iteration=None, reason=reason)
                 self._result = await self._hand_back(AgentResult("failed", reason=reason))
             except Exception as exc:  # a bug in the supervisor itself: the same loud hand-back
@@ -766,11 +774,13 @@ class Agent:
         """
         self._wake_on_tick = on_tick
         try:
-            while not condition():
+            while True:
+                if self._taken_over is not None and self._engaging:
+                    raise _TakenOver  # before the condition: a mode reached after a takeover is not ours
+                if condition():
+                    return True
                 if self._internal_error is not None:
                     raise _InternalError
-                if self._taken_over is not None and self._engage_modes is not None:
-                    raise _TakenOver
                 if self._link_closed is not None:
                     raise _LinkClosed
                 if self._stop.is_set():
@@ -781,7 +791,6 @@ class Agent:
                 except TimeoutError:
                     pass
                 self._watch_link()
-            return True
         finally:
             self._wake_on_tick = True
 
@@ -804,23 +813,36 @@ class Agent:
     async def _engage(self) -> bool:
         """Take control at t0: take off if needed, then GUIDED/OFFBOARD. False if stopped.
 
-        From the first setpoint on, a mode change the agent did not ask for (other than the
-        firmware's own take-off sequence) is the pilot or a failsafe taking the aircraft:
+        From the first setpoint on, a mode change the agent did not ask for
+        (``_engage_mode_expected``) is the pilot or a failsafe taking the aircraft:
         ``_TakenOver`` ends the engagement wherever it is (a climb, a retried command, PX4's
-        stream before the switch), and the agent never switches back to its mode.
+        stream before the switch), no command of the engagement is resent after it, and the
+        agent does not switch the aircraft back.
         """
         profile = self.view.profile
         assert profile is not None and self.view.system_id is not None
         if not await self._until(lambda: self._setpoint is not None):
             return False
-        modes = {profile.guided_mode, *profile.takeoff_modes}
-        if self.view.custom_mode is not None:
-            modes.add(self.view.custom_mode)  # the mode flown at t0 (the operator's choice) is no takeover
-        self._engage_modes, self._taken_over = frozenset(modes), None
+        self._engaging, self._taken_over, self._takeoff_alt_m = True, None, None
         try:
             return await self._take_control(profile)
         finally:
-            self._engage_modes = None
+            self._engaging = False
+
+    def _engage_mode_expected(self, profile: ap.AutopilotProfile, custom_mode: int) -> bool:
+        """Whether a mode reached while engaging is the agent's doing: its guided mode, or the
+        firmware's own take-off once the agent asked for one (PX4: TAKEOFF, then LOITER at the
+        take-off altitude). Anything else, the mode flown at t0 included (the pilot switching
+        back to it), is a takeover; so is PX4's LOITER below the take-off altitude (a pilot's
+        HOLD, a failsafe's) and a take-off that goes on to a mission (COM_TAKEOFF_ACT)."""
+        if profile.in_guided(custom_mode):
+            return True
+        target_m = self._takeoff_alt_m
+        if target_m is None:
+            return False
+        if custom_mode in profile.takeoff_modes:
+            return True
+        return custom_mode in profile.takeoff_done_modes and (self.view.relative_alt_m or 0.0) >= 0.9 * target_m
 
     async def _take_control(self, profile: ap.AutopilotProfile) -> bool:
         self._check_one_autopilot()
@@ -899,12 +921,20 @@ class Agent:
         if self._link_closed is not None:
             self.log.error("could not put %s back to %.2f: the link is closed; set it by hand", name, original)
             return
-        try:
-            await self.conn.param(system_id, name, original)
-            self._airspeed_written = False
-            self.log.info("%s put back to %.2f", name, original)
-        except LinkError as exc:
-            self.log.error("could not put %s back to %.2f: %s; set it by hand", name, original, exc)
+        echoed = math.nan
+        for _ in range(RESTORE_ATTEMPTS):
+            try:
+                echoed = await self.conn.param(system_id, name, original)
+            except LinkError as exc:
+                self.log.error("could not put %s back to %.2f: %s; set it by hand", name, original, exc)
+                return
+            # An echo of the agent's own last speed may still be on its way: only the value asked for confirms.
+            if abs(echoed - original) <= 1e-4 * max(1.0, abs(original)):
+                self._airspeed_written = False
+                self.log.info("%s put back to %.2f", name, original)
+                return
+        self.log.error("could not put %s back to %.2f: the autopilot still reports %.2f; set it by hand",
+                       name, original, echoed)
 
     async def _take_off(self, profile: ap.AutopilotProfile) -> None:
         altitude_m = self.config.altitude_m
@@ -915,8 +945,9 @@ class Agent:
         if profile.guided_before_arming:
             await self._set_mode(profile.guided_mode)
         self._claimed = True
-        await self._command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+        await self._command_long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), done=lambda: self.view.armed)
         self._emit("armed")
+        self._takeoff_alt_m = altitude_m
         await self._command_long(mavlink.MAV_CMD_NAV_TAKEOFF, ap.takeoff_params(profile, altitude_m, self.view.home_amsl_m))
         self._emit("taking_off", altitude_m=altitude_m)
         await self._until(lambda: (self.view.relative_alt_m or 0.0) >= 0.9 * altitude_m)
@@ -926,13 +957,22 @@ class Agent:
         assert profile is not None
         self._claimed = self._claimed or custom_mode == profile.guided_mode
         command, params = ap.set_mode_command(profile, custom_mode)
-        await self._command_long(command, params)
+        await self._command_long(command, params, done=lambda: self.view.custom_mode == custom_mode)
 
-    async def _command_long(self, command: int, params: tuple[float, ...]) -> None:
+    async def _command_long(self, command: int, params: tuple[float, ...], *, done: Callable[[], bool] | None = None) -> None:
+        """An engagement's command, retried as ``conn.command_long`` does, but never resent after
+        a takeover (a resend with its ACK lost would switch the pilot's mode back), nor once the
+        autopilot shows it ``done`` (the mode asked for, say) with only its ACK lost."""
         assert self.view.system_id is not None
+
+        def wanted() -> bool:
+            return self._taken_over is None and not (done is not None and done())
+
         await self.conn.command_long(self.view.system_id, command, params,
                                      retry_for_s=self.config.command_retry_wall_s,
-                                     retry_wait=self._autopilot_sleep)
+                                     retry_wait=self._autopilot_sleep, resend_while=wanted)
+        if self._taken_over is not None and self._engaging:
+            raise _TakenOver
 
     async def _autopilot_sleep(self, seconds: float) -> None:
         """Wait ``seconds`` of autopilot time (or, if its clock stalls, of wall time)."""
@@ -948,7 +988,7 @@ class Agent:
 
     def _let_go_of_engagement(self) -> None:
         """The pilot or a failsafe chose a mode while the agent was engaging: released, as after
-        engaging (selecting the guided mode again resumes), and nothing is handed back."""
+        engaging (on ArduPilot, GUIDED selected again resumes), and nothing is handed back."""
         self._claimed = False
         self._streaming = False
         self._released = True

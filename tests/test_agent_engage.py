@@ -36,15 +36,27 @@ async def _taking_off(h: AgentHarness) -> None:
     await h.until(lambda: h.vehicle.alt_m >= 12.0)
 
 
-def test_a_pilot_who_takes_the_copter_during_its_take_off_keeps_it(mission):
-    """The pilot switches to LOITER at 12 m of a 30 m take-off, then climbs on by hand: the
-    agent reports ``released``, sends no setpoint and never asks for GUIDED again."""
+@pytest.mark.parametrize(("autopilot", "parked_in", "taken_in"),
+                         [("ardupilot", None, "LOITER"), ("ardupilot", "LOITER", "LOITER"),
+                          ("px4", "POSCTL", "POSCTL"), ("px4", None, "HOLD")])
+def test_a_pilot_who_takes_the_copter_during_its_take_off_keeps_it(mission, autopilot, parked_in, taken_in):
+    """The pilot switches mode at 12 m of a 30 m take-off, then climbs on by hand: the agent
+    reports ``released``, sends no setpoint and never asks for its mode again. Also when the
+    mode is the one the copter was parked in at t0 (a pilot who arms in LOITER takes it back
+    in LOITER), and PX4's HOLD below the take-off altitude (where its own take-off would end)."""
 
     async def go():
-        h = AgentHarness(mission, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
+        h = AgentHarness(mission, autopilot=autopilot, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
+        if parked_in is not None:
+            h.start()
+            await h.until_event("waiting_trigger")
+            await h.until_localised()
+            h.pilot_set_mode(parked_in)
+            await h.fly(2.0)
+            h.start = lambda: None  # started already
         await _taking_off(h)
         commands = len(h.sent.commands())
-        h.pilot_set_mode("LOITER")
+        h.pilot_set_mode(taken_in)
         await h.until_event("released")
         setpoints = len(h.sent.setpoints())
         h.vehicle.alt_m = TAKEOFF_ALT_M  # the pilot's own climb: where the agent's take-off would end
@@ -56,9 +68,9 @@ def test_a_pilot_who_takes_the_copter_during_its_take_off_keeps_it(mission):
         return h, later, sent, mode
 
     h, later, sent, mode = run(go())
-    assert h.events.values("released", "mode") == ["LOITER"]
+    assert h.events.values("released", "mode") == [{"HOLD": "AUTO_LOITER"}.get(taken_in, taken_in)]
     assert "engaged" not in h.events.names()
-    assert later == [] and sent == 0 and mode == "LOITER"
+    assert later == [] and sent == 0 and mode == taken_in
     assert "handed_back" not in h.events.names()  # the pilot has it: no mode is chosen for them
 
 
@@ -241,21 +253,24 @@ def test_a_px4_plane_released_gets_its_trim_back_even_if_the_first_param_set_is_
 
         def first_trim_set(data: bytes) -> bool:
             message = h._rewriter.decode(data, datagram=True)
-            if not dropped and any(m.get_type() == "PARAM_SET" and m.param_value == 18.0 for m in message):
-                dropped.append(data)
+            if len(dropped) < 2 and any(m.get_type() == "PARAM_SET" and m.param_value == 18.0 for m in message):
+                dropped.append(data)  # the release's own and the confirmation's first
                 return True
             return False
 
         h.lose_sent(first_trim_set)
         h.pilot_set_mode("HOLD")
         await h.until_event("released")
+        # an echo of the agent's own last speed, still on its way: it confirms nothing
+        echo = mavlink.MAVLink_param_value_message(b"FW_AIRSPD_TRIM", 24.0, mavlink.MAV_PARAM_TYPE_REAL32, 1, 0)
+        h.send_on_companion_link(h._rewriter.encode(echo))
         await h.fly(3.0)
         trim_m_s = h.vehicle.params["FW_AIRSPD_TRIM"][0]
         await h.finish()
         return dropped, trim_m_s
 
     dropped, trim_m_s = run(go())
-    assert dropped and trim_m_s == 18.0
+    assert len(dropped) == 2 and trim_m_s == 18.0
 
 
 def _heartbeat_of(system_id: int) -> bytes:
@@ -291,3 +306,41 @@ def test_without_a_system_id_the_agent_does_not_take_control_among_several_autop
         assert not [m for m in h.sent.commands() if m.command == SET_MODE] and not h.sent.setpoints()
     else:
         assert "engaged" in h.events.names() and "failed" not in h.events.names()
+
+
+def test_a_lost_ack_of_guided_is_not_resent_over_the_pilots_mode(mission):
+    """GUIDED accepted but its ACK lost, and the pilot chooses RTL before the ACK's timeout:
+    the resend used to switch the copter out of RTL and the agent then took it as resumed."""
+
+    async def go():
+        h = AgentHarness(mission)
+        hear = h._to_agent
+        dropped = []
+
+        def without_the_first_mode_ack(data: bytes) -> None:
+            messages = h._rewriter.decode(data, datagram=True)
+            if not dropped and any(m.get_type() == "COMMAND_ACK" and m.command == SET_MODE for m in messages):
+                dropped.append(h.now_s)
+                return
+            hear(data)
+
+        h._to_agent = without_the_first_mode_ack
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until(lambda: h.vehicle.mode_name == "GUIDED")
+        h.pilot_set_mode("RTL")
+        # the ACK timeout is wall time: give it its second while the simulation flies on
+        for _ in range(40):
+            await h.fly(0.1)
+            await asyncio.sleep(0.05)
+        mode_commands = [m for m in h.sent.commands() if m.command == SET_MODE]
+        mode = h.vehicle.mode_name
+        await h.finish()
+        return h, dropped, mode_commands, mode
+
+    h, dropped, mode_commands, mode = run(go())
+    assert dropped and len(mode_commands) == 1 and mode == "RTL"
+    assert h.events.values("released", "mode") == ["RTL"]
+    assert "resumed" not in h.events.names() and "engaged" not in h.events.names()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import signal
@@ -103,6 +104,7 @@ class _FakeDirect:
 
     async def send_command(self, message):
         _FakeDirect.sent.append((message.message_name, json.loads(message.fields_json)))
+        await asyncio.sleep(0.2)  # MAVSDK waits for the ACK (and retransmits) inside
         return type("Ack", (), {"fields_json": json.dumps({"result": 0})})()
 
     async def subscribe_message(self, name):
@@ -114,10 +116,9 @@ class _FakeDirect:
 def test_the_mavsdk_transport_sends_each_setpoint_once_in_order_and_reports_its_end(monkeypatch):
     """Every agent setpoint is one SET_POSITION_TARGET_LOCAL_NED through MavlinkDirect, in the
     order sent, and nothing more: MAVSDK's Offboard plugin re-sent the last one at 20 Hz, so
-    PX4's COM_OF_LOSS_T never acted when the agent stopped. The switch to OFFBOARD is a plain
+    PX4's COM_OF_LOSS_T never acted when the agent stopped. A command, which MAVSDK holds until
+    its ACK, does not hold the setpoints sent after it. The switch to OFFBOARD is a plain
     DO_SET_MODE; the subscription's end is a LinkError for the agent."""
-    import asyncio
-
     import mavsdk.asyncio.plugins.mavlink_direct as direct
 
     from ata_companion.core.types import Setpoint
@@ -133,12 +134,14 @@ def test_the_mavsdk_transport_sends_each_setpoint_once_in_order_and_reports_its_
         _FakeDirect.end = asyncio.Event()
         transport = MavsdkTransport(object())
         codec = Codec(245, 191)
+        command, params = ap.set_mode_command(ap.PX4_MULTICOPTER, ap.PX4_MULTICOPTER.guided_mode)
+        transport.send(codec.encode(mavlink.MAVLink_command_long_message(1, 1, command, 0, *params, 0, 0, 0, 0)))
         for k in range(3):
             for message in ap.setpoint_messages(ap.PX4_MULTICOPTER, 1, Setpoint(float(k), 5.0 + k, 0.1),
                                                 time_boot_ms=1000 + k, heading_rad=0.0):
                 transport.send(codec.encode(message))
-        command, params = ap.set_mode_command(ap.PX4_MULTICOPTER, ap.PX4_MULTICOPTER.guided_mode)
-        transport.send(codec.encode(mavlink.MAVLink_command_long_message(1, 1, command, 0, *params, 0, 0, 0, 0)))
+        await asyncio.sleep(0.05)
+        names_soon = [name for name, _ in _FakeDirect.sent]  # the command still waits for its ACK
         await asyncio.sleep(0.3)
         _FakeDirect.end.set()
         try:
@@ -147,11 +150,11 @@ def test_the_mavsdk_transport_sends_each_setpoint_once_in_order_and_reports_its_
         except LinkError as exc:
             ended = str(exc)
         transport.close()
-        return ended
+        return ended, names_soon
 
-    ended = asyncio.run(go())
-    names = [name for name, _ in _FakeDirect.sent]
-    assert names == ["SET_POSITION_TARGET_LOCAL_NED"] * 3 + ["COMMAND_LONG"]
-    assert [fields["vx"] for _, fields in _FakeDirect.sent[:3]] == pytest.approx([5.0, 6.0, 7.0])
-    assert _FakeDirect.sent[3][1]["command"] == mavlink.MAV_CMD_DO_SET_MODE
+    ended, names_soon = asyncio.run(go())
+    assert sorted(names_soon) == ["COMMAND_LONG"] + ["SET_POSITION_TARGET_LOCAL_NED"] * 3
+    assert [f["command"] for name, f in _FakeDirect.sent if name == "COMMAND_LONG"] == [mavlink.MAV_CMD_DO_SET_MODE]
+    vx = [f["vx"] for name, f in _FakeDirect.sent if name == "SET_POSITION_TARGET_LOCAL_NED"]
+    assert vx == pytest.approx([5.0, 6.0, 7.0]) and len(_FakeDirect.sent) == 4
     assert "subscription ended" in ended

@@ -131,7 +131,8 @@ class AutopilotProfile:
     min_version: tuple[int, int] | None = None  # oldest firmware (major, minor) whose setpoints these are
     engage_params: tuple[str, ...] = ()  # read before engaging (the speed's original, the path's gain)
     speed_slew_m_s2: float | None = None  # how fast the firmware moves its speed setpoint (None: at once)
-    takeoff_modes: tuple[int, ...] = ()  # the modes the firmware's own take-off passes through (PX4: TAKEOFF, then LOITER)
+    takeoff_modes: tuple[int, ...] = ()  # the mode the firmware's own take-off climbs in (PX4: TAKEOFF)
+    takeoff_done_modes: tuple[int, ...] = ()  # where that take-off ends, at its altitude (PX4: LOITER)
 
     def in_guided(self, custom_mode: int) -> bool:
         if self.firmware == "px4":
@@ -168,7 +169,7 @@ PX4_MULTICOPTER = AutopilotProfile(
     name="px4-multicopter", firmware="px4", fixed_wing=False, guided_mode=px4_custom_mode(6),
     safe_mode=px4_custom_mode(4, 3), setpoint_timeout_s=1.0, stream_before_switch=True,
     setpoint_kind="body_velocity", can_take_off=True, takeoff_altitude_amsl=True,
-    takeoff_modes=(px4_custom_mode(4, 2), px4_custom_mode(4, 3)),
+    takeoff_modes=(px4_custom_mode(4, 2),), takeoff_done_modes=(px4_custom_mode(4, 3),),
 )
 
 PX4_FIXED_WING = AutopilotProfile(

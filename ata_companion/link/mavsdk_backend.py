@@ -5,9 +5,10 @@ MAVSDK owns the connection and its own HEARTBEAT (as a companion computer). ``Ma
 looks like any other transport to the agent: incoming messages come from MAVSDK's
 MavlinkDirect subscription and are re-encoded as MAVLink 2 frames with their original
 sender, so time mapping, the autopilot view and the trigger filter are the very same code;
-outgoing frames go out one by one, in the order sent, through MavlinkDirect: a body-velocity
-setpoint as that very SET_POSITION_TARGET_LOCAL_NED (``send_message``), COMMAND_LONGs the
-switch to OFFBOARD included through ``send_command`` with their ACK handed back.
+outgoing frames go out through MavlinkDirect: body-velocity setpoints one by one in the order
+sent, each as that very SET_POSITION_TARGET_LOCAL_NED (``send_message``), and COMMAND_LONGs,
+the switch to OFFBOARD included, each on its own through ``send_command`` (which waits for the
+ACK, handed back: a command in a setpoint queue held every setpoint behind it for as long).
 
 Not through MAVSDK's Offboard plugin: it re-sends the last setpoint at 20 Hz from its own
 thread for as long as PX4 is in OFFBOARD, so when the agent stops commanding (its link to the
@@ -29,6 +30,7 @@ import asyncio
 import json
 import logging
 import math
+from collections.abc import Callable
 from typing import Any
 
 from ata_companion.errors import LinkError
@@ -103,7 +105,7 @@ class MavsdkTransport:
         """
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
 
-        self._spawn(self._read(MavlinkDirectAsync(other_system), "TUNNEL"))
+        self._spawn(self._read(MavlinkDirectAsync(other_system), "TUNNEL"), self._listener_done)
 
     async def _read(self, direct: Any = None, name: str = "") -> None:
         async for raw in (direct or self._direct).subscribe_message(name):
@@ -130,25 +132,30 @@ class MavsdkTransport:
 
     def send(self, data: bytes) -> None:
         for message in self._rx.decode(data, datagram=True):
+            if message.get_type() != "SET_POSITION_TARGET_LOCAL_NED":
+                self._spawn(self._send(message))  # a command waits for its ACK: never in the setpoints' way
+                continue
             try:
                 self._outbox.put_nowait(message)
             except asyncio.QueueFull:
-                LOG.warning("MAVSDK is not taking messages: %s dropped", message.get_type())
+                LOG.warning("MAVSDK is not taking setpoints: one dropped")
 
     async def _send_in_order(self) -> None:
-        """One message at a time: a setpoint must never overtake the one sent after it."""
+        """Setpoints one at a time: none may overtake the one sent after it."""
         while True:
             await self._send(await self._outbox.get())
 
-    def _spawn(self, coro: Any) -> None:
+    def _spawn(self, coro: Any, done: Callable[[asyncio.Task[Any]], None] | None = None) -> None:
         task = asyncio.ensure_future(coro)
         self._tasks.add(task)
-        task.add_done_callback(self._listener_done)
+        task.add_done_callback(self._tasks.discard)
+        if done is not None:
+            task.add_done_callback(done)
 
-    def _listener_done(self, task: asyncio.Task[Any]) -> None:
+    @staticmethod
+    def _listener_done(task: asyncio.Task[Any]) -> None:
         """A broadcast subscription that ends is said, not lost with its exception: no trigger
         from that system reaches the agent any more."""
-        self._tasks.discard(task)
         if not task.cancelled():
             LOG.error("MAVSDK broadcast subscription ended: %s; triggers from that system are not heard",
                       task.exception() or "no more messages")
