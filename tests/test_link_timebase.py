@@ -80,7 +80,9 @@ def test_reboot_voids_the_map():
     tm.on_boot_ms(99_000)  # a late datagram: no reboot
     assert tm.ready and tm.reboots == 0
     tm.on_boot_ms(1_200)
-    assert tm.reboots == 1 and not tm.ready
+    assert tm.held and tm.reboots == 0 and tm.ready  # one stamp back: held until the next confirms it
+    tm.on_boot_ms(1_300)
+    assert not tm.held and tm.reboots == 1 and not tm.ready
     tm.on_system_time(round((UNIX_S + 102.0) * 1e6), 1_500)
     assert tm.to_gps_s(1_500) == pytest.approx(UNIX_S + 102.0)
 
@@ -100,3 +102,23 @@ def test_pacer_restarts_after_a_gap_instead_of_bursting():
     assert pacer.due(5.0)
     assert not pacer.due(5.05)
     assert pacer.due(5.1)
+
+
+def test_one_glitched_boot_stamp_neither_moves_the_clock_nor_reads_as_a_reboot():
+    """A message stamped 30 s ahead moved now 30 s on at once; the good messages after it then
+    looked 30 s back, a reboot, and the map went void until the next SYSTEM_TIME."""
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
+    tm.on_boot_ms(10_100)
+    assert not tm.on_boot_ms(40_200) and tm.held
+    assert tm.now_s == pytest.approx(UNIX_S + 10.1)
+    assert tm.on_boot_ms(10_300) and not tm.held
+    assert tm.now_s == pytest.approx(UNIX_S + 10.3) and tm.reboots == 0 and tm.outliers == 1
+
+
+def test_a_jump_ahead_the_next_message_confirms_is_taken():
+    """The link back after 30 s of silence: the first stamp is held, the second confirms it."""
+    tm = TimeMap()
+    tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
+    assert not tm.on_boot_ms(40_000)
+    assert tm.on_boot_ms(40_100) and tm.now_s == pytest.approx(UNIX_S + 40.1) and tm.outliers == 0

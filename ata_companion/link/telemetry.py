@@ -114,6 +114,17 @@ class AutopilotView:
         if not self.is_from_autopilot(message):
             return events
         boot_ms = getattr(message, "time_boot_ms", None)
+        if boot_ms is not None and kind != "SYSTEM_TIME":
+            reboots = self.time.reboots
+            advanced = self.time.on_boot_ms(int(boot_ms))
+            if self.time.held:
+                return events  # a stamp that jumped, not confirmed yet: not this message's to use
+            if self.time.reboots != reboots:
+                events.append(Rebooted())
+                self._position = None
+            now_s = self.time.now_s
+            if advanced and now_s is not None:
+                events.append(ClockAdvanced(now_s))
         if kind == "SYSTEM_TIME":
             was_ready = self.time.ready
             reboots = self.time.reboots
@@ -123,7 +134,6 @@ class AutopilotView:
                 self._position = None
             if self.time.ready and not was_ready:
                 events.append(ClockAdvanced(self.time.now_s))  # type: ignore[arg-type]
-            boot_ms = None
         elif kind == "GLOBAL_POSITION_INT":
             self._position = message
             self._position_t_s = None
@@ -135,14 +145,6 @@ class AutopilotView:
             self.gps_fix_type = int(message.fix_type)
         elif kind == "EXTENDED_SYS_STATE":
             self.landed_state = int(message.landed_state)
-        if boot_ms is not None:
-            reboots = self.time.reboots
-            advanced = self.time.on_boot_ms(int(boot_ms))
-            if self.time.reboots != reboots:
-                events.append(Rebooted())
-            now_s = self.time.now_s
-            if advanced and now_s is not None:
-                events.append(ClockAdvanced(now_s))
         return events
 
     def _heartbeat(self, message: MAVLinkMessage, events: list[ViewEvent]) -> None:

@@ -8,7 +8,9 @@ speed-up maps exactly like a real aircraft: wall time never enters.
 
 ``time_unix_usec`` is 0 until the autopilot's GPS has time; the map is not ready until then.
 A ``time_boot_ms`` that jumps back by more than ``reboot_tolerance_ms`` means the autopilot
-rebooted: the old offset is void until the next SYSTEM_TIME.
+rebooted: the old offset is void until the next SYSTEM_TIME. Such a jump, or one ahead by as
+much, is believed when the next message confirms it: one glitched stamp ahead moved the clock
+on at once, and the good messages after it then read as a reboot.
 
 One SYSTEM_TIME is never enough to step the clock: a corrupt or glitched sample 30 s ahead,
 taken at once, pushed ``now_s`` 30 s on, and since ``now_s`` never goes backwards the next good
@@ -47,6 +49,8 @@ class TimeMap:
         self._offset_s: float | None = None
         self._pending_offset_s: float | None = None  # a step heard once, waiting for a second sample
         self._latest_boot_ms: int | None = None
+        self._pending_boot_ms: int | None = None  # a jump heard once, waiting for the next message
+        self.held = False  # the last boot time given was held back as a jump not yet confirmed
         self._last_now_s: float | None = None
         self.reboots = 0
         self.steps = 0
@@ -65,15 +69,33 @@ class TimeMap:
         return self._latest_boot_ms
 
     def on_boot_ms(self, time_boot_ms: int) -> bool:
-        """Note a message's boot time; returns True if it advanced the autopilot clock."""
+        """Note a message's boot time; returns True if it advanced the autopilot clock.
+
+        A jump of more than ``reboot_tolerance_ms`` either way is held (``held``: the message
+        should not be used) until the next message confirms it; one that does not confirm it
+        drops it (``outliers``)."""
         latest = self._latest_boot_ms
-        if latest is not None and time_boot_ms < latest - self._reboot_tolerance_ms:
-            self.reboots += 1
-            self._offset_s = None
-            self._pending_offset_s = None
-            self._last_now_s = None
+        tolerance = self._reboot_tolerance_ms
+        self.held = False
+        if latest is not None and abs(time_boot_ms - latest) > tolerance:
+            pending = self._pending_boot_ms
+            if pending is None or abs(time_boot_ms - pending) > tolerance:
+                if pending is not None:
+                    self.outliers += 1
+                self._pending_boot_ms = time_boot_ms
+                self.held = True
+                return False
+            self._pending_boot_ms = None
+            if time_boot_ms < latest:  # confirmed back: a reboot
+                self.reboots += 1
+                self._offset_s = None
+                self._pending_offset_s = None
+                self._last_now_s = None
             self._latest_boot_ms = time_boot_ms
             return True
+        if self._pending_boot_ms is not None:
+            self.outliers += 1  # the jump heard before was a lone stamp
+            self._pending_boot_ms = None
         if latest is None or time_boot_ms > latest:
             self._latest_boot_ms = time_boot_ms
             return True
@@ -81,6 +103,8 @@ class TimeMap:
 
     def on_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         self.on_boot_ms(time_boot_ms)
+        if self.held:
+            return
         unix_s = time_unix_usec * 1e-6
         if not EARLIEST_PLAUSIBLE_UNIX_S <= unix_s <= LATEST_PLAUSIBLE_UNIX_S:
             return
