@@ -336,13 +336,14 @@ class Agent:
         self._guarded(self._on_view_events, message, events)
 
     def _note_time_samples(self) -> None:
-        """Log each GPS time step the time map took, and its first dropped outlier (``TimeMap``)."""
+        """Log each GPS time step the time map took, and the first time sample it dropped
+        (``TimeMap``: a SYSTEM_TIME or a message's boot stamp that jumped and was not confirmed)."""
         time = self.view.time
         if time.steps != self._time_steps:
             self._time_steps = time.steps
             self.log.warning("GPS time stepped (two SYSTEM_TIME samples agreeing): offset now %.3f s", time.offset_s or 0.0)
         if time.outliers and not self._time_outliers:
-            self.log.warning("a SYSTEM_TIME off the clock by more than half a second and not confirmed: dropped "
+            self.log.warning("a time sample that jumped and was not confirmed by the next: dropped "
                              "(logged once; %d so far)", time.outliers)
         self._time_outliers = time.outliers
 
@@ -360,8 +361,7 @@ class Agent:
                 self._wake.set()  # the watchdog reports the link back at once
             if message.get_type() == "GLOBAL_POSITION_INT":
                 self._last_fix_wall_s = self._last_heard_wall_s
-            elif message.get_type() == "SYSTEM_TIME":
-                self._note_time_samples()
+            self._note_time_samples()
         if message.get_type() == "HEARTBEAT" and len(self.view.autopilots_heard) > self._autopilots_logged:
             self._autopilots_logged = len(self.view.autopilots_heard)
             if self._autopilots_logged > 1 and self.config.system_id is None:
