@@ -9,6 +9,7 @@ import io
 import json
 import math
 import pickle
+import re
 import subprocess
 import sys
 import threading
@@ -203,6 +204,37 @@ def test_a_broken_line_inside_the_file_is_a_config_error(tmp_path: Path) -> None
     out = tmp_path / "runs.jsonl"
     out.write_text("{not json\n" + json.dumps(synthetic(4, 1, "first_curve")) + "\n", encoding="utf-8")
     with pytest.raises(ConfigError, match="line 1 is not a JSON summary"):
+        read_finished(out)
+
+
+def _without(summary: dict[str, Any], field: str) -> dict[str, Any]:
+    return {k: v for k, v in summary.items() if k != field}
+
+
+@pytest.mark.parametrize(("line", "says"), [
+    ('{"campaign": 5}', "line 1 is not a campaign result (no campaign.key)"),
+    ('{"a": 1}', "no campaign.key"),
+    ("[1, 2]", "a JSON list, not an object"),
+    (json.dumps(_without(synthetic(4, 1, "first_curve"), "outcome")), "outcome missing or not str"),
+    (json.dumps(_without(synthetic(4, 1, "first_curve"), "iterations")), "iterations missing or not int"),
+    (json.dumps({**synthetic(4, 1, "first_curve"), "vehicles": "four"}), "vehicles missing or not int"),
+    (json.dumps({**synthetic(4, 1, "first_curve"), "correct": 1}), "correct missing or not bool"),
+    (json.dumps({**synthetic(4, 1, "first_curve"), "seed": True}), "seed missing or not int"),
+    (json.dumps({**synthetic(4, 1, "first_curve"), "outcome": "banana"}), "outcome 'banana' is none of"),
+])
+def test_a_line_that_is_no_campaign_result_is_refused_with_its_line_number(tmp_path: Path, line: str, says: str) -> None:
+    """Another file named by mistake or a hand-edited line: refused before a run starts (it
+    ended in a KeyError or AttributeError traceback, or a line appended to the other file)."""
+    out = tmp_path / "runs.jsonl"
+    out.write_text(line + "\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match=re.escape(says)):
+        read_finished(out)
+
+
+def test_a_results_file_that_is_not_text_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "pic.png"
+    out.write_bytes(b"\x89PNG\r\n\x1a\n")
+    with pytest.raises(ConfigError, match="not UTF-8 text \\(byte 0x89 at offset 0\\)"):
         read_finished(out)
 
 
