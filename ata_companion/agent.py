@@ -80,6 +80,10 @@ RESTORE_ATTEMPTS = 4
 """How many echoes of FW_AIRSPD_TRIM the agent waits for the operator's value in (each set
 itself resent until answered): an echo of its own last speed can arrive first."""
 
+SILENT_AUTOPILOT_WALL_S = 10.0
+"""No autopilot HEARTBEAT for this long after the start and the agent says so once (a link to
+the wrong port, --connect and --radar swapped): it waited without a word."""
+
 EXIT_INTERNAL_ERROR = 3
 """Exit status when the agent's own code failed (it handed the aircraft back first)."""
 
@@ -212,6 +216,8 @@ class Agent:
         self._last_fix_wall_s: float | None = None
         self._streams = StreamKeeper(self._stream_rates_hz())  # which streams to ask for again
         self._link_lost = False
+        self._started_wall_s = 0.0  # wall time ``run`` began
+        self._silence_reported = False  # the "no autopilot heard" warning, said once
         self._link_closed: str | None = None  # why the autopilot link ended for good (the agent then exits non-zero)
         self._fix_fed_s: float | None = None  # autopilot time of the last fresh fix fed to the machine
         self._blind = False  # no fresh fix for BLIND_LIMIT_S: not commanding
@@ -231,6 +237,7 @@ class Agent:
         self._wake.set()
 
     async def run(self) -> AgentResult:
+        self._started_wall_s = _wall_s()
         tasks: list[asyncio.Task[None]] = []
         self._emit("started", mission=self.mission.spec.name)
         try:
@@ -791,8 +798,20 @@ class Agent:
                 except TimeoutError:
                     pass
                 self._watch_link()
+                self._watch_identification()
         finally:
             self._wake_on_tick = True
+
+    def _watch_identification(self) -> None:
+        """Say once if no autopilot has been heard ``SILENT_AUTOPILOT_WALL_S`` after the start."""
+        if self.view.profile is not None or self._silence_reported or _wall_s() - self._started_wall_s < SILENT_AUTOPILOT_WALL_S:
+            return
+        self._silence_reported = True
+        heard = self.conn.received
+        hint = ("nothing at all: is the autopilot streaming to this address?" if heard == 0 else
+                f"{heard} frames, none an autopilot's HEARTBEAT: is this the autopilot's port, not the radar's, "
+                "and its system id the one configured?")
+        self.log.warning("no autopilot heard on the link in %.0f s: %s", SILENT_AUTOPILOT_WALL_S, hint)
 
     def _watch_link(self) -> None:
         heard = self._last_heard_wall_s

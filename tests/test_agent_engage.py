@@ -4,6 +4,7 @@ aircraft in the agent's mode."""
 from __future__ import annotations
 
 import asyncio
+import logging
 
 import pytest
 
@@ -344,3 +345,36 @@ def test_a_lost_ack_of_guided_is_not_resent_over_the_pilots_mode(mission):
     assert dropped and len(mode_commands) == 1 and mode == "RTL"
     assert h.events.values("released", "mode") == ["RTL"]
     assert "resumed" not in h.events.names() and "engaged" not in h.events.names()
+
+
+def test_an_agent_that_hears_no_autopilot_says_so(mission, monkeypatch, caplog):
+    """Pointed at the radar's port (--connect and --radar swapped) the agent waited without a
+    word, even at DEBUG. Now it says what it hears, once."""
+    import ata_companion.agent as agent_module
+    from ata_companion.agent import Agent
+    from ata_companion.link.codec import Codec
+    from ata_companion.link.transport import memory_pair
+    from tests.harness import ListSink
+
+    monkeypatch.setattr(agent_module, "SILENT_AUTOPILOT_WALL_S", 0.2)
+
+    async def go():
+        link, far = memory_pair()
+        radar, _ = memory_pair()
+        agent = Agent(mission, link, radar, events=ListSink())
+        task = asyncio.create_task(agent.run())
+        radar_codec = Codec(1, mavlink.MAV_COMP_ID_OBSTACLE_AVOIDANCE)
+        for _ in range(5):
+            far.send(radar_codec.encode(mavlink.MAVLink_obstacle_distance_3d_message(
+                0, mavlink.MAV_DISTANCE_SENSOR_RADAR, mavlink.MAV_FRAME_BODY_FRD, 1, 50.0, 0.0, 0.0, 1.0, 150.0)))
+        deadline_s = asyncio.get_running_loop().time() + 5.0  # the warning's timer is wall time
+        while not any("no autopilot heard" in r.message for r in caplog.records):
+            assert asyncio.get_running_loop().time() < deadline_s, "never said"
+            await asyncio.sleep(0.05)
+        agent.stop()
+        await asyncio.wait_for(task, 10)
+
+    with caplog.at_level(logging.WARNING, logger="ata_companion.agent"):
+        run(go())
+    said = [r.message for r in caplog.records if "no autopilot heard" in r.message]
+    assert len(said) == 1 and "5 frames, none an autopilot's HEARTBEAT" in said[0]
