@@ -178,3 +178,21 @@ def test_maps_are_drawn_in_degrees_at_one_ground_scale_both_ways(tiny, tiny_run)
     assert np.allclose(scene.lonlat[0], geo.lonlat(tiny_run.track_xy_m[0]))
     (x_low, x_high), (y_low, y_high) = ax.get_xlim(), ax.get_ylim()
     assert x_low < tiny.origin.lon_deg < x_high and y_low < tiny.origin.lat_deg < y_high
+
+
+def test_a_report_without_its_tracks_says_what_it_leaves_out(report_dir: Path, tmp_path: Path, capsys) -> None:
+    for name in RUN_FILES:
+        if name != TRACKS:
+            shutil.copy(report_dir / name, tmp_path / name)
+    assert main(["report", str(tmp_path)]) == 0
+    assert f"no {TRACKS}" in capsys.readouterr().err and (tmp_path / "report.html").is_file()
+
+
+def test_a_tracks_file_of_pickled_objects_is_refused_without_inviting_an_unsafe_load(report_dir: Path, tmp_path: Path) -> None:
+    import numpy as np
+
+    for name in RUN_FILES:
+        shutil.copy(report_dir / name, tmp_path / name)
+    np.savez(tmp_path / TRACKS, t_s=np.array([object()], dtype=object))
+    result = _report_command(str(tmp_path))
+    assert result.returncode == 2 and "pickled objects" in result.stderr and "unsafe" not in result.stderr, result.stderr

@@ -26,8 +26,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ata_companion.report import load_run, render_report
+    from ata_companion.report.files import TRACKS
 
     files = load_run(args.directory, args.config)
+    if not (Path(args.directory) / TRACKS).is_file():
+        print(f"report: no {TRACKS} in {args.directory}: the figures and animation of the flight are left out "
+              "(a run stopped before t0 has none)", file=sys.stderr)
     page = render_report(Path(args.directory), files)
     print(f"report: {page.resolve()}", file=sys.stderr)
     return 0

@@ -130,7 +130,9 @@ def _read_tracks(path: Path) -> dict[str, np.ndarray | None]:
                       for name, key in (("track_t_s", "t_s"), ("track_xy_m", "xy_m"),
                                         ("gap_error_m", "gap_error_m"), ("iteration", "iteration"))}
     except (OSError, ValueError) as exc:
-        raise ConfigError(str(path), f"not a readable .npz: {exc}") from None
+        # numpy's own message for object arrays invites loading them unsafely: never say that here
+        reason = "it holds pickled objects, which a report never writes" if "pickle" in str(exc) else str(exc)
+        raise ConfigError(str(path), f"not a readable .npz: {reason}") from None
     t_s, xy_m = tracks["track_t_s"], tracks["track_xy_m"]
     if t_s is None or xy_m is None or xy_m.ndim != 3 or xy_m.shape[0] != len(t_s) or xy_m.shape[2] != 2:
         raise ConfigError(str(path), "expected t_s (T) and xy_m (T x N x 2)")
