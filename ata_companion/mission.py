@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -87,6 +88,93 @@ def mission_hash(document: Mapping[str, Any]) -> bytes:
     return hashlib.sha256(canonical.encode("utf-8")).digest()
 
 
+EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$")
+"""A number with an exponent, as YAML 1.2 writes it (``1e6``, ``1.5e2``, ``2E-3``).
+
+YAML 1.1, which PyYAML implements, wants a dot and a signed exponent (``1.5e+2``) and reads
+the rest as strings, so ``range_m: 1.5e2`` would be refused as "not a number (got '1.5e2')".
+Every form YAML 1.1 already reads as a float matches too, and to the same value.
+"""
+
+
+class MissionLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` with YAML 1.2's exponent numbers, refusing duplicate keys.
+
+    YAML lets the last of two equal keys win without a word, so a block that sets
+    ``sigma_m`` twice would fly the second value while its reader trusts the first.
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.document_node: yaml.Node | None = None
+        self.checked: set[int] = set()
+
+    def construct_document(self, node: yaml.Node) -> Any:
+        self.document_node = node
+        return super().construct_document(node)
+
+    def flatten_mapping(self, node: yaml.MappingNode) -> None:
+        """Check each mapping once, as written: before merge keys (``<<: *base``) fold the
+        mappings they name into it, whose keys the ones written beside them override on purpose."""
+        if id(node) not in self.checked:
+            self.checked.add(id(node))
+            self._check_unique_keys(node)
+        super().flatten_mapping(node)
+
+    def _check_unique_keys(self, node: yaml.MappingNode) -> None:
+        """No key twice in one mapping; the error names the key path and both lines and values."""
+        first: dict[Any, tuple[yaml.Node, yaml.Node]] = {}
+        for pair in node.value:
+            key_node, value_node = pair
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                earlier_key, earlier_value = first.setdefault(key, pair)
+            except TypeError:
+                continue  # an unhashable key: the constructor refuses it as invalid YAML
+            if earlier_key is not key_node:
+                parent = _key_path(self.document_node, node, "") or ""
+                raise ConfigError(
+                    f"{parent}.{key}" if parent else str(key),
+                    f"given twice, {_written(earlier_value)} on line {earlier_key.start_mark.line + 1} and "
+                    f"{_written(value_node)} on line {key_node.start_mark.line + 1}; keep one (YAML would silently "
+                    "use the last)",
+                )
+
+
+MissionLoader.add_implicit_resolver("tag:yaml.org,2002:float", EXPONENT_FLOAT, list("-+.0123456789"))
+
+
+def _key_path(node: yaml.Node | None, target: yaml.Node, path: str) -> str | None:
+    """Where ``target`` sits below ``node``, in ``Node``'s spelling (``subtasks[1].circle``)."""
+    if node is target:
+        return path
+    if isinstance(node, yaml.MappingNode):
+        children = [(value, f"{path}.{key.value}" if path else str(key.value)) for key, value in node.value]
+    elif isinstance(node, yaml.SequenceNode):
+        children = [(item, f"{path}[{index}]") for index, item in enumerate(node.value)]
+    else:
+        return None
+    for child, child_path in children:
+        found = _key_path(child, target, child_path)
+        if found is not None:
+            return found
+    return None
+
+
+def _written(node: yaml.Node) -> str:
+    """A value as the file wrote it, for an error message: a scalar's text, else its kind."""
+    if isinstance(node, yaml.ScalarNode):
+        return node.value
+    return "a mapping" if isinstance(node, yaml.MappingNode) else "a list"
+
+
+def _not_utf8(exc: UnicodeDecodeError) -> str:
+    """``not UTF-8 text (byte 0xff at offset 0)``: where the file stops being text."""
+    return f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
+
+
 def load_mission(path: str | Path | None = None) -> Mission:
     """Read, validate and convert a mission file (``None`` = the built-in default)."""
     source = Path(path) if path is not None else default_mission_path()
@@ -94,8 +182,10 @@ def load_mission(path: str | Path | None = None) -> Mission:
         text = source.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(str(source), f"cannot read the mission file: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(source), f"the mission file is {_not_utf8(exc)}") from None
     try:
-        document = yaml.safe_load(text)
+        document = yaml.load(text, Loader=MissionLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{source}:{mark.line + 1}" if mark is not None else str(source)
@@ -124,6 +214,10 @@ MAX_SPEED_M_S = 150.0
 """540 km/h: no small UAV flies faster, and a typo in the unit (km/h for m/s) lands above it."""
 MAX_RADAR_RANGE_M = 10_000.0
 MAX_SIGMA_M = 100.0
+
+MISSION_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+MISSION_NAME_RULE = "letters, digits, '.', '_' and '-', starting with a letter or digit"
+"""A mission name is a plain file name: no path separator, and no ``..`` or hidden file."""
 
 INLINE_POLYGONS = ("enu_m", "latlon_deg")
 CLOSED_SHAPES = ("racetrack", "circle", *INLINE_POLYGONS, *FORMATS)
@@ -193,7 +287,7 @@ def parse_mission(document: Any, path: str = "<memory>") -> Mission:
     )
     ata = _ata(root.child("ata", optional=True), sensors, vehicle)
     spec_without_subtasks = MissionSpec(
-        name=root.string("name"), area_m=area, subtasks=(), vehicle=vehicle, sensors=sensors, ata=ata
+        name=_mission_name(root), area_m=area, subtasks=(), vehicle=vehicle, sensors=sensors, ata=ata
     )
     subtasks = _subtasks(root.child("subtasks"), origin, references, spec_without_subtasks)
     spec = MissionSpec(
@@ -218,6 +312,18 @@ def parse_mission(document: Any, path: str = "<memory>") -> Mission:
         document=resolved,
         frame=frame,
     )
+
+
+def _mission_name(root: Node) -> str:
+    """The ``name``, which names files (the --sitl demo's ``reports/sitl-<name>-n4-s1``).
+
+    A path separator or a leading dot in it would put them outside their directory, or hide
+    them, so it must be a plain file name (every shipped mission's is one).
+    """
+    name = root.string("name")
+    if not MISSION_NAME.fullmatch(name):
+        raise ConfigError(root.key("name"), f"must be a plain file name: {MISSION_NAME_RULE}", name)
+    return name
 
 
 def _launch(root: Node, origin: Origin, area: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...] | None:

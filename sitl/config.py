@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -117,14 +118,30 @@ MAX_COORDINATE_M = 1.0e6
 """No mission spans more than 1000 km from its origin; a larger number is a typo."""
 
 
+class _MissionLoader(yaml.SafeLoader):
+    """YAML 1.2's numbers with an exponent (``1e6``, ``1.5e2``): the agent reads them as numbers,
+    where plain YAML 1.1 reads strings, and the two programs must agree on the file format."""
+
+
+_MissionLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"),
+)
+
+
 def load_mission(path: str | Path) -> SitlMission:
     """Read and validate a mission file; raise SitlConfigError with the key path on any problem."""
     try:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         raise SitlConfigError(f"{path}: cannot read mission file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise SitlConfigError(
+            f"{path}: the mission file is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
+        ) from None
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml.load(text, Loader=_MissionLoader)
     except yaml.YAMLError as exc:
         raise SitlConfigError(f"{path}: not valid YAML ({exc})") from None
     return parse_mission(raw, source=str(path))

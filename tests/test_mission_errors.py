@@ -98,6 +98,8 @@ MISTAKES = [
     Mistake("duplicate priority", "subtasks[1].priority", 1, "subtasks", "[1, 1]"),
     Mistake("unknown choice", "vehicle.frame", "helicopter", "vehicle.frame", "'helicopter'"),
     Mistake("empty name", "name", "  ", "name", "'  '"),
+    Mistake("a path in the name", "name", "../../elsewhere", "name", "'../../elsewhere'"),
+    Mistake("a hidden file for a name", "name", ".hidden", "name", "letters, digits, '.', '_' and '-'"),
     Mistake("polygon of two points", "area.enu_m", [[0, 0], [100, 0]], "area.enu_m", "[(0.0, 0.0), (100.0, 0.0)]"),
     Mistake("self-intersecting area", "area.enu_m", BOWTIE, "area.enu_m", "(800.0, 800.0)"),
     Mistake("vertex not a pair", "area.enu_m[1]", [800, -800, 0], "area.enu_m[1]", "[800, -800, 0]"),
@@ -230,6 +232,81 @@ def test_a_mistake_through_the_command_line_is_one_line_and_exit_2(tmp_path: Pat
     assert done.stdout == ""
 
 
+def _mission_file(directory: Path, edits: dict[str, str]) -> Path:
+    """The square mission written as YAML, with whole lines of it rewritten (each found once)."""
+    text = yaml.safe_dump(square_mission_document(SIDE), sort_keys=False)
+    for line, replacement in edits.items():
+        assert text.count(f"\n{line}\n") == 1, line
+        text = text.replace(f"\n{line}\n", f"\n{replacement}\n")
+    path = directory / "mission.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_mission_file_that_is_not_utf8_names_the_file_and_the_byte(tmp_path: Path) -> None:
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"name: x\n\xff\xfe\x00bin")
+    with pytest.raises(ConfigError) as info:
+        load_mission(path)
+    assert str(info.value) == f"{path}: the mission file is not UTF-8 text (byte 0xff at offset 8)"
+
+
+@pytest.mark.parametrize("command", [
+    ["-m", "ata_companion", "simulate", "--vehicles", "4", "--config"],
+    ["-m", "ata_companion", "export", "--format", "yaml", "--config"],
+    ["-m", "sitl", "--config"],
+], ids=["simulate", "export", "ata-sitl"])
+def test_a_mission_file_that_is_not_utf8_is_one_line_and_exit_2(tmp_path: Path, command: list[str]) -> None:
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"\xff\xfe\x00bin")
+    done = subprocess.run([sys.executable, *command, str(path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    program = "ata-sitl" if command[1] == "sitl" else "ata-companion"
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [
+        f"{program}: error: {path}: the mission file is not UTF-8 text (byte 0xff at offset 0)"
+    ]
+
+
+def test_numbers_with_an_exponent_are_numbers_to_the_agent_and_the_simulator(tmp_path: Path) -> None:
+    """YAML 1.1 reads ``1.5e2``, ``15E-1`` and ``5e1`` as strings; the mission reads them as YAML 1.2 does."""
+    from sitl.config import load_mission as sitl_load
+
+    path = _mission_file(tmp_path, {"  range_m: 150.0": "  range_m: 1.5e2", "  sigma_m: 1.5": "  sigma_m: 15E-1",
+                                    "  min_spacing_m: 50.0": "  min_spacing_m: 5e1"})
+    spec = load_mission(path).spec
+    assert (spec.sensors.radar_range_m, spec.sensors.gps_sigma_m, spec.ata.min_spacing_m) == (150.0, 1.5, 50.0)
+    assert load_mission(path).hash_bytes == parse_mission(square_mission_document(SIDE)).hash_bytes
+    assert sitl_load(path).radar_range_m == 150.0
+
+
+def test_a_duplicate_key_names_its_key_path_and_both_lines(tmp_path: Path) -> None:
+    path = _mission_file(tmp_path, {"  sigma_m: 3.0": "  sigma_m: 50\n  sigma_m: 3.0"})
+    line = path.read_text(encoding="utf-8").splitlines().index("  sigma_m: 50") + 1
+    with pytest.raises(ConfigError) as info:
+        load_mission(path)
+    assert str(info.value) == (
+        f"radar.sigma_m: given twice, 50 on line {line} and 3.0 on line {line + 1}; keep one (YAML would silently "
+        "use the last)"
+    )
+
+
+def test_a_duplicate_key_in_a_list_item_names_the_item(tmp_path: Path) -> None:
+    path = _mission_file(tmp_path, {"  priority: 2": "  priority: 2\n  priority: 3"})
+    with pytest.raises(ConfigError, match=r"^subtasks\[1\]\.priority: given twice, 2 on line \d+ and 3 on line \d+"):
+        load_mission(path)
+
+
+def test_merge_keys_still_override_the_keys_they_merge() -> None:
+    """``<<: *base`` and the same key beside it is YAML's way to override, not a key given twice,
+    also where the merged mapping is itself merged before it is read (``inner`` into ``late``)."""
+    from ata_companion.mission import MissionLoader
+
+    text = "base: &base {x: 1, y: 2}\nnest: {inner: &inner {<<: *base, x: 3}}\nlate: {<<: *inner, y: 4}\n"
+    assert yaml.load(text, Loader=MissionLoader) == {
+        "base": {"x": 1, "y": 2}, "nest": {"inner": {"x": 3, "y": 2}}, "late": {"x": 3, "y": 4},
+    }
+
+
 SHIPPED = sorted([*ROOT.glob("mission_configs/*.yaml"), ROOT / "ata_companion" / "data" / "monterey_bay.yaml",
                   *ROOT.glob("tests/data/*.yaml")])
 
@@ -238,3 +315,19 @@ SHIPPED = sorted([*ROOT.glob("mission_configs/*.yaml"), ROOT / "ata_companion" /
 def test_every_shipped_mission_still_loads(path: Path) -> None:
     mission = load_mission(path)
     assert mission.spec.subtasks and len(mission.hash_bytes) == 32
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT)))
+def test_the_mission_loader_reads_every_shipped_mission_as_plain_yaml_does(path: Path) -> None:
+    """The YAML 1.2 numbers and the duplicate-key check change nothing in a file without either."""
+    from ata_companion.mission import MissionLoader
+
+    def typed(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {key: typed(item) for key, item in value.items()}
+        if isinstance(value, list):
+            return [typed(item) for item in value]
+        return type(value), value
+
+    text = path.read_text(encoding="utf-8")
+    assert typed(yaml.load(text, Loader=MissionLoader)) == typed(yaml.safe_load(text))
