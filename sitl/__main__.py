@@ -17,6 +17,8 @@ import logging
 import math
 import signal
 import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from sitl.autopilots import AUTOPILOTS
 from sitl.config import FRAMES, SitlConfigError, load_mission
@@ -24,6 +26,10 @@ from sitl.faults import Faults, combine, known_profiles, parse_faults
 from sitl.server import LinkFaults, SitlOptions, SitlServer
 
 MAX_PORT = 65535
+TICK_HZ_RANGE = (1.0, 1000.0)
+"""``--tick-hz``: the range ``sitl.config`` allows the mission's ``simulation.tick_hz``."""
+
+_Type = TypeVar("_Type", bound=Callable[[str], Any])
 
 
 class _UsageError(Exception):
@@ -35,6 +41,16 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(message)
 
 
+def _reads(what: str) -> Callable[[_Type], _Type]:
+    """Name a type function for argparse, which says ``invalid <__name__> value: 'abc'`` when
+    one raises ValueError: ``invalid speed-up value``, not ``invalid _speedup value``."""
+    def named(function: _Type) -> _Type:
+        function.__name__ = what
+        return function
+    return named
+
+
+@_reads("probability")
 def _probability(text: str) -> float:
     value = float(text)
     if not 0.0 <= value <= 1.0:
@@ -42,13 +58,15 @@ def _probability(text: str) -> float:
     return value
 
 
+@_reads("non-negative number")
 def _non_negative(text: str) -> float:
     value = float(text)
-    if not value >= 0.0 or math.isnan(value):
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    if not 0.0 <= value < math.inf:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 
+@_reads("speed-up")
 def _speedup(text: str) -> float:
     if text in ("max", "inf"):
         return math.inf
@@ -58,6 +76,16 @@ def _speedup(text: str) -> float:
     return value
 
 
+@_reads("tick rate")
+def _tick_hz(text: str) -> float:
+    value = float(text)
+    low, high = TICK_HZ_RANGE
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f"must be {low:g}..{high:g} Hz (as simulation.tick_hz), got {text}")
+    return value
+
+
+@_reads("port")
 def _port(text: str) -> int:
     value = int(text)
     if not 1 <= value <= MAX_PORT:
@@ -65,13 +93,18 @@ def _port(text: str) -> int:
     return value
 
 
+@_reads("wind")
 def _vector(text: str) -> tuple[float, float]:
     parts = text.split(",")
     if len(parts) != 2:
         raise argparse.ArgumentTypeError(f"must be EAST,NORTH in m/s, got {text}")
-    return float(parts[0]), float(parts[1])
+    east, north = float(parts[0]), float(parts[1])
+    if not (math.isfinite(east) and math.isfinite(north)):
+        raise argparse.ArgumentTypeError(f"must be finite EAST,NORTH in m/s, got {text}")
+    return east, north
 
 
+@_reads("failure")
 def _failure(text: str) -> tuple[int, float]:
     sysid, sep, t = text.partition("@")
     if not sep:
@@ -79,6 +112,7 @@ def _failure(text: str) -> tuple[int, float]:
     return int(sysid), _non_negative(t)
 
 
+@_reads("HOST:PORT")
 def _host_port(text: str) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
     if not sep or not host:
@@ -100,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gcs-port", type=_port, default=14400, help="ground-station socket (GCS uses udpout to it)")
     p.add_argument("--gcs-out", type=_host_port, action="append", default=[], metavar="HOST:PORT",
                    help="also push ground-station traffic here unasked (e.g. 127.0.0.1:14550 for QGroundControl)")
-    p.add_argument("--tick-hz", type=_non_negative, default=None,
+    p.add_argument("--tick-hz", type=_tick_hz, default=None,
                    help="simulation steps per simulated second (default: the mission's simulation.tick_hz)")
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="sensor noise on/off (default: the mission's simulation.noise)")
@@ -129,8 +163,8 @@ def options_from_args(args: argparse.Namespace) -> SitlOptions:
     n = args.vehicles
     if n < 1:
         raise _UsageError(f"--vehicles: must be >= 1, got {n}")
-    if args.tick_hz is not None and args.tick_hz <= 0:
-        raise _UsageError(f"--tick-hz: must be > 0, got {args.tick_hz}")
+    if args.seed < 0:  # numpy's own message named no option
+        raise _UsageError(f"--seed: must be >= 0, got {args.seed}")
     ranges = {
         "--base-port": (args.base_port, args.base_port + n - 1),
         "--radar-base-port": (args.radar_base_port, args.radar_base_port + n - 1),

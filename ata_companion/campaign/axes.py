@@ -55,19 +55,37 @@ def parse_axes(text: str) -> list[Axis]:
     return axes
 
 
-def parse_numbers(text: str, option: str) -> list[int]:
-    """``"1-20"`` or ``"6,8,16"`` (or both mixed) -> positive whole numbers, in the given order."""
-    values: list[int] = []
+def parse_numbers(text: str, option: str, *, low: int = 1, high: int | None = None,
+                  max_count: int | None = None) -> list[int]:
+    """``"1-20"`` or ``"6,8,16"`` (or both mixed) -> whole numbers in ``low..high``, in the given order.
+
+    Each range is checked by its ends before it is expanded, so ``1-100000000`` is refused at
+    once (``max_count``: most numbers the whole list may hold, repeats counted) instead of
+    growing a list until memory runs out.
+    """
+    values: dict[int, None] = {}  # ordered, each number once
+    counted = 0
     try:
         for part in text.split(","):
             part = part.strip()
             if "-" in part:
-                low, high = (int(v) for v in part.split("-", 1))
-                values.extend(range(low, high + 1))
+                first, last = (int(v) for v in part.split("-", 1))
             elif part:
-                values.append(int(part))
+                first = last = int(part)
+            else:
+                continue
+            if min(first, last) < low:
+                raise ConfigError(option, f"{min(first, last)} is below {low}: expected whole numbers >= {low}", text)
+            if high is not None and max(first, last) > high:
+                raise ConfigError(option, f"{max(first, last)} is above {high}: expected whole numbers up to {high}", text)
+            if first > last:
+                raise ConfigError(option, f"the range {part} is reversed: write it {last}-{first}", text)
+            counted += last - first + 1
+            if max_count is not None and counted > max_count:
+                raise ConfigError(option, f"more than {max_count} numbers", text)
+            values.update(dict.fromkeys(range(first, last + 1)))
     except ValueError:
         raise ConfigError(option, "expected numbers like 1-20 or 6,8,16", text) from None
-    if not values or min(values) < 1:
-        raise ConfigError(option, "expected positive numbers", text)
-    return list(dict.fromkeys(values))
+    if not values:
+        raise ConfigError(option, "expected at least one number, like 1-20 or 6,8,16", text)
+    return list(values)

@@ -17,6 +17,7 @@ Exit status: 0, or 1 when any run was silently wrong or raised (2: a mistake in 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -31,8 +32,18 @@ from ata_companion.campaign.progress import CampaignProgress
 from ata_companion.campaign.report import write_report
 from ata_companion.campaign.runner import run_campaign
 from ata_companion.campaign.store import ResultsFile, read_finished
-from ata_companion.commands.common import FLEET_SIZE_HINT_HELP, load_with_overrides
+from ata_companion.commands.common import FLEET_SIZE_HINT_HELP, create_report_dir, load_with_overrides
 from ata_companion.errors import ConfigError
+from ata_companion.mission import MAX_FLEET
+
+MAX_RUNS = 100_000
+"""Most runs one campaign may grid (sizes x seeds x fault axes x noise settings): ten times
+any sweep flown so far, yet a finite list; ``--seeds 1-100000000`` grew memory for minutes
+before the first run."""
+
+JOBS_PER_CPU = 4
+"""``--jobs`` at most this many processes per CPU: more only fight for the cores (5000 hung
+the machine spawning them)."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -69,13 +80,22 @@ def run(args: argparse.Namespace) -> int:
         print(_native_build())
         return 0
     mission = load_with_overrides(args.config, args.fleet_size_hint)  # the hint in the document workers fly
-    sizes = parse_numbers(args.sizes, "--sizes")
-    seeds = parse_numbers(args.seeds, "--seeds")
+    sizes = parse_numbers(args.sizes, "--sizes", high=MAX_FLEET, max_count=MAX_RUNS)
+    seeds = parse_numbers(args.seeds, "--seeds", low=0, max_count=MAX_RUNS)  # seed 0 as in simulate
     axes = parse_axes(args.faults)
+    grid = (len(sizes), len(seeds), len(axes), len(NOISE_MODES[args.noise]))
+    if math.prod(grid) > MAX_RUNS:
+        raise ConfigError("--sizes x --seeds x --faults x --noise",
+                          f"{' x '.join(map(str, grid))} = {math.prod(grid)} runs, more than {MAX_RUNS}")
+    max_jobs = JOBS_PER_CPU * (os.cpu_count() or 1)
     if args.jobs < 1:
         raise ConfigError("--jobs", "must be at least 1", args.jobs)
+    if args.jobs > max_jobs:
+        raise ConfigError("--jobs", f"must be at most {max_jobs} ({JOBS_PER_CPU} per CPU of this machine)", args.jobs)
     for n in sizes:  # fail fast, here, on a world the mission cannot build (not in a worker)
         lockstep.make_world(mission, n, seeds[0])
+    if args.report:
+        create_report_dir(args.report)  # now, not after every run
     jobs = make_jobs(mission, sizes, seeds, [axis.name for axis in axes], NOISE_MODES[args.noise], native=args.native)
     finished = read_finished(args.out) if args.out else {}
     resumed = [finished[job.key] for job in jobs if job.key in finished]

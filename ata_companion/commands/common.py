@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import logging
+import math
 import sys
+from pathlib import Path
 from typing import Any
 
-from ata_companion.errors import ConfigError
+from ata_companion.errors import ConfigError, LinkError
 from ata_companion.mission import Mission, load_mission, parse_mission
 from sitl.faults import Faults, known_profiles, parse_faults
 
@@ -20,6 +22,47 @@ def fail(message: str) -> int:
     """Print a user's mistake as one line and return the usage exit status."""
     print(f"ata-companion: error: {message}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def check_number(option: str, value: float, low: float, high: float, unit: str = "", *, above_low: bool = False) -> float:
+    """``value`` if it is finite and in ``[low, high]`` (``(low, high]`` with ``above_low``).
+
+    ``type=float`` lets ``nan``, ``inf`` and ``1e300`` through argparse; unchecked, they ended
+    far from the command line (an OverflowError or struct.error packing the trigger, a Pacer
+    with a zero period, a GUIDED target at NaN metres) or were obeyed (a t0 31,700 years
+    away). Numeric options go through here before anything connects. ``unit``: ``" Hz"``.
+    """
+    if math.isfinite(value) and (value > low if above_low else value >= low) and value <= high:
+        return value
+    if above_low:
+        problem = f"must be more than {low:g}{unit} and at most {high:g}{unit}"
+    else:
+        problem = f"must be from {low:g} to {high:g}{unit}"
+    raise ConfigError(option, problem, value)
+
+
+def url_from_arg(option: str, text: str) -> Any:
+    """``--connect`` / ``--radar``: the parsed ``LinkUrl``; a bad one names the option."""
+    from ata_companion.link.transport import parse_url
+
+    try:
+        return parse_url(text)
+    except LinkError as exc:
+        raise ConfigError(option, str(exc)) from None
+
+
+def create_report_dir(path: str | Path, subdirectory: str = "") -> Path:
+    """``--report DIR``, created (with ``subdirectory``) before anything flies.
+
+    A report directory that cannot be made (a file of that name, no permission) used to
+    fail only when the report was written, after the whole run, simulate's with a traceback.
+    """
+    directory = Path(path)
+    try:
+        (directory / subdirectory).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError("--report", f"cannot create the report directory: {exc.strerror or exc}", str(path)) from None
+    return directory
 
 
 def setup_logging(level: str) -> None:

@@ -33,8 +33,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+EXTENSIONS = {"plan": (".plan",), "geojson": (".geojson", ".json"), "kml": (".kml",), "yaml": (".yaml", ".yml")}
+"""The file extensions each ``--format`` may be written under (or none at all)."""
+
+
 def run(args: argparse.Namespace) -> int:
     mission = load_mission(args.config)
+    if args.out is not None:
+        check_out(args.out, args.format, mission)
     text = inline_yaml(mission) if args.format == "yaml" else export_mission(mission, args.format)
     if args.out is None:
         sys.stdout.write(text)
@@ -46,6 +52,19 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "plan":
         print(legend(mission_outlines(mission)), file=sys.stderr)
     return 0
+
+
+def check_out(out: str, fmt: str, mission: Mission) -> None:
+    """``--out``: never the mission file itself (``--out`` = ``--config`` replaced the mission
+    with KML), and no extension another format owns (KML in a ``.plan`` fails in
+    QGroundControl, far from the command that wrote it)."""
+    target, source = Path(out), Path(mission.path)
+    if target.resolve() == source.resolve() or (target.exists() and source.exists() and target.samefile(source)):
+        raise ConfigError("--out", "is the mission file itself: the export would overwrite it", out)
+    suffix = target.suffix.lower()
+    if suffix and suffix not in EXTENSIONS[fmt]:
+        raise ConfigError("--out", f"a {fmt} export goes to a {' or '.join(EXTENSIONS[fmt])} file (or one without an "
+                          f"extension), not {target.suffix}", out)
 
 
 def inline_yaml(mission: Mission) -> str:

@@ -15,10 +15,22 @@ import sys
 from collections.abc import Iterator
 from typing import IO, Any
 
-from ata_companion.commands.common import fail, setup_logging
+from ata_companion.commands.common import check_number, fail, setup_logging, url_from_arg
 from ata_companion.errors import AtaError, ConfigError
 
 __all__ = ["add_parser", "run_command"]
+
+SETPOINT_RATE_HZ = (4.0, 100.0)
+"""``--setpoint-rate``: PX4 needs more than 2 Hz (4 leaves a margin, as ``AgentConfig`` says);
+setpoints ride on telemetry asked at the same rate, and 100 Hz is far beyond what a position
+controller uses, so a larger figure is a typo (``inf`` gave the Pacer a zero period)."""
+
+MAX_ALTITUDE_M = 10_000.0
+"""``--altitude-m`` above home: the ceiling the simulators accept for ``simulation.altitude_m``;
+anything higher is a unit typo, not a layer."""
+
+SYSTEM_IDS = (1, 254)
+"""MAVLink system ids an aircraft may have (255 is the ground station's)."""
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -39,7 +51,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                         help="MAVLink stack (mavsdk: PX4 only, needs the mavsdk package)")
     parser.add_argument("--system-id", type=int, metavar="N", help="aircraft system id (default: learnt from the autopilot)")
-    parser.add_argument("--setpoint-rate", type=float, default=10.0, metavar="HZ", help="setpoint rate in autopilot time (default 10)")
+    parser.add_argument("--setpoint-rate", type=float, default=10.0, metavar="HZ", help="setpoint rate in autopilot time, 4..100 (default 10)")
     parser.add_argument("--altitude-m", type=float, metavar="M", help="this aircraft's altitude layer above home (default: keep its altitude)")
     parser.add_argument("--exit-when-done", action="store_true", help="hand back to the autopilot and exit once on station or failed")
     parser.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
@@ -67,15 +79,15 @@ class _UsageError(Exception):
 def run_command(args: argparse.Namespace) -> int:
     """``ata-companion run``: returns 0 when assigned (or stopped cleanly), 1 if not, 2 on misuse."""
     from ata_companion.agent import AgentConfig
-    from ata_companion.link.transport import parse_url
     from ata_companion.link.trigger import load_signing_key
     from ata_companion.mission import load_mission
 
     setup_logging(args.log_level)
     try:
+        _check_numbers(args)
         mission = load_mission(args.config)
-        link_url = parse_url(args.connect)
-        radar_url = parse_url(args.radar)
+        link_url = url_from_arg("--connect", args.connect)
+        radar_url = url_from_arg("--radar", args.radar)
         key = load_signing_key(args.signing_key) if args.signing_key else None
         config = AgentConfig(setpoint_rate_hz=args.setpoint_rate, system_id=args.system_id,
                              altitude_m=args.altitude_m, exit_when_done=args.exit_when_done)
@@ -91,6 +103,16 @@ def run_command(args: argparse.Namespace) -> int:
             return asyncio.run(_run(args.backend, mission, link_url, radar_url, key, config, stream, tlog))
     except (_UsageError, AtaError) as exc:
         return fail(str(exc))
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """The numeric options, before the mission loads or anything connects: ``AgentConfig``
+    took ``nan`` and ``inf`` (a NaN altitude target engaged GUIDED) and named no option."""
+    check_number("--setpoint-rate", args.setpoint_rate, *SETPOINT_RATE_HZ, " Hz")
+    if args.altitude_m is not None:
+        check_number("--altitude-m", args.altitude_m, 0.0, MAX_ALTITUDE_M, " m", above_low=True)
+    if args.system_id is not None and not SYSTEM_IDS[0] <= args.system_id <= SYSTEM_IDS[1]:
+        raise ConfigError("--system-id", f"must be a MAVLink system id {SYSTEM_IDS[0]}..{SYSTEM_IDS[1]}", args.system_id)
 
 
 @contextlib.contextmanager

@@ -8,8 +8,11 @@ import sys
 from pathlib import Path
 
 from ata_companion import lockstep, report
-from ata_companion.commands.common import FAULTS_HELP, FLEET_SIZE_HINT_HELP, faults_from_arg, load_with_overrides
+from ata_companion.commands.common import (
+    FAULTS_HELP, FLEET_SIZE_HINT_HELP, create_report_dir, faults_from_arg, load_with_overrides,
+)
 from ata_companion.errors import ConfigError
+from ata_companion.mission import MAX_FLEET
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,14 +38,21 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_fleet_arguments(args: argparse.Namespace) -> None:
-    if args.vehicles < 1:
-        raise ConfigError("--vehicles", "must be at least 1", args.vehicles)
+    """Before the world is built: a fleet of 10**10 ran numpy out of memory, and a negative
+    seed surfaced as ``simulation.scatter: expected non-negative integer``."""
+    if not 1 <= args.vehicles <= MAX_FLEET:
+        raise ConfigError("--vehicles", f"must be from 1 to {MAX_FLEET} (the mission's fleet limit)", args.vehicles)
+    if args.seed < 0:
+        raise ConfigError("--seed", "must be a whole number >= 0", args.seed)
 
 
 def run(args: argparse.Namespace) -> int:
     check_fleet_arguments(args)
     mission = load_with_overrides(args.config, args.fleet_size_hint)
-    result = lockstep.simulate(mission, args.vehicles, args.seed, noise=args.noise, faults=faults_from_arg(args.faults))
+    faults = faults_from_arg(args.faults)
+    if args.report:
+        create_report_dir(args.report)  # now, not after the whole flight
+    result = lockstep.simulate(mission, args.vehicles, args.seed, noise=args.noise, faults=faults)
     if args.report:
         out = report.write_report(
             args.report, mission, result.summary, result.events,

@@ -35,9 +35,15 @@ from pathlib import Path
 from typing import Any
 
 from ata_companion import lockstep, report
-from ata_companion.commands.common import FAULTS_HELP, FLEET_SIZE_HINT_HELP, faults_from_arg, load_with_overrides, with_document_value
+from ata_companion.commands.common import (
+    FAULTS_HELP, FLEET_SIZE_HINT_HELP, check_number, create_report_dir, faults_from_arg, load_with_overrides,
+    with_document_value,
+)
 from ata_companion.commands.export import inline_yaml
+from ata_companion.commands.run import SETPOINT_RATE_HZ
+from ata_companion.commands.trigger import MAX_START_IN_S
 from ata_companion.summary import summarise
+from sitl.__main__ import TICK_HZ_RANGE
 from sitl.build import World, noise_summary
 from ata_companion.demo import pace
 from ata_companion.errors import AtaError, ConfigError
@@ -135,29 +141,25 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         raise ConfigError("--vehicles", "must be at least 1", args.vehicles)
     if args.vehicles > 254:
         raise ConfigError("--vehicles", "MAVLink system ids stop at 254", args.vehicles)
-    if args.tick_hz is not None and not args.tick_hz > 0:
-        raise ConfigError("--tick-hz", "must be > 0", args.tick_hz)
-    if not args.setpoint_rate >= 4.0:
-        raise ConfigError("--setpoint-rate", "must be at least 4 Hz", args.setpoint_rate)
+    if args.seed < 0:
+        raise ConfigError("--seed", "must be a whole number >= 0", args.seed)
+    if args.tick_hz is not None:
+        check_number("--tick-hz", args.tick_hz, *TICK_HZ_RANGE, " Hz")  # ata-sitl's range, checked here first
+    check_number("--setpoint-rate", args.setpoint_rate, *SETPOINT_RATE_HZ, " Hz")
     mission = _for_firmware(load_with_overrides(args.config, args.fleet_size_hint), args.autopilot)
     world = lockstep.world_mission(mission)
     tick_hz = world.simulation.tick_hz if args.tick_hz is None else args.tick_hz
     if args.setpoint_rate > tick_hz:
         raise ConfigError("--setpoint-rate", f"cannot exceed the simulator's {tick_hz:g} Hz tick (ticks ride on telemetry)",
                           args.setpoint_rate)
-    if not args.start_in >= 0.0:
-        raise ConfigError("--start-in", "must be >= 0", args.start_in)
+    check_number("--start-in", args.start_in, 0.0, MAX_START_IN_S, " s")
     if args.timeout is not None and not args.timeout > 0.0:
         raise ConfigError("--timeout", "must be > 0", args.timeout)
     noise = world.simulation.noise if args.noise is None else bool(args.noise)
     faults_from_arg(args.faults)  # a bad profile is the user's mistake, before any process starts
     speedup = _speedup(args.speedup, args.vehicles)
     name = f"sitl-{mission.spec.name}-n{args.vehicles}-s{args.seed}"
-    report_dir = Path(args.report) if args.report else Path("reports") / name
-    try:
-        (report_dir / "logs").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError("--report", f"cannot create the report directory: {exc.strerror}", str(report_dir)) from None
+    report_dir = create_report_dir(Path(args.report) if args.report else Path("reports") / name, "logs")
     ports = 1 + 2 * args.vehicles
     if args.base_port is None:
         base_port = _free_port_range(ports)

@@ -87,8 +87,10 @@ def parse_url(url: str) -> LinkUrl:
     if scheme not in kinds:
         raise LinkError(f"bad connection URL {url!r}: scheme must be udpin, udpout, tcp or serial")
     match = _HOST_PORT.match(rest)
-    if match is None or not 0 < int(match["port"]) < 65536:
+    if match is None:
         raise LinkError(f"bad connection URL {url!r}: expected {scheme}:HOST:PORT")
+    if not 0 < int(match["port"]) < 65536:
+        raise LinkError(f"bad connection URL {url!r}: the port must be 1..65535, not {int(match['port'])}")
     host = match["host"].strip("[]") or ("0.0.0.0" if kinds[scheme] == "udpin" else "")
     if not host:
         raise LinkError(f"bad connection URL {url!r}: {scheme} needs a host")
