@@ -54,8 +54,22 @@ def test_other_systems_frames_and_unmapped_scans_are_dropped():
     tm.on_system_time(round((UNIX_S + 10.0) * 1e6), 10_000)
     assert assembler.feed(Codec().decode(frames([track(10_000, 1.0, 1.0)], system_id=9))) == []
     assert assembler.foreign == 1
-    (scan,) = assembler.feed(Codec().decode(frames([track(10_000, 1.0, 1.0, frame=mavlink.MAV_FRAME_BODY_FRD)])))
-    assert scan.contacts == ()
+    body = track(10_000, 1.0, 1.0, frame=mavlink.MAV_FRAME_BODY_FRD)
+    assert assembler.feed(Codec().decode(frames([track(10_000, 5.0, 5.0), body]))) == []  # no "saw nobody" from it
+    assert assembler.unreadable_scans == 1
+
+
+def test_a_scan_split_across_stream_reads_is_one_scan():
+    """TCP or serial: a read may end mid-scan. Closing the scan there gave the machine two part
+    scans at one time, each missing neighbours; the next scan's first track closes it."""
+    assembler = ScanAssembler(ready_map(), lambda: 2, LOG)
+    data = frames([track(10_100, 1.0, 0.0), track(10_100, 2.0, 0.0), track(10_100, 3.0, 0.0)])
+    codec = Codec()
+    cut = len(data) // 2
+    assert assembler.feed(codec.decode(data[:cut], datagram=False), datagram=False) == []
+    assert assembler.feed(codec.decode(data[cut:], datagram=False), datagram=False) == []
+    (scan,) = assembler.feed(codec.decode(frames([track(10_200, 1.0, 0.0)]), datagram=False), datagram=False)
+    assert len(scan.contacts) == 3 and scan.t_s == pytest.approx(UNIX_S + 10.1)
 
 
 def test_a_chunk_with_two_timestamps_is_two_scans():

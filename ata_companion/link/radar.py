@@ -34,8 +34,14 @@ class RadarPort(Protocol):
 class ScanAssembler:
     """Groups OBSTACLE_DISTANCE_3D tracks into scans (sans-I/O).
 
-    A scan ends when the chunk (datagram) ends or the timestamp changes. Tracks from another
-    system, in an unsupported frame, or before the time map is ready are dropped and counted.
+    A scan ends when the timestamp changes, and over datagrams also when the datagram ends
+    (one datagram is one scan). A byte stream (TCP, serial) has no such edge: a read may end
+    mid-scan, and closing the scan there handed the machine two part scans at one time, each
+    missing neighbours; there a scan stays open until the next one's first track. Tracks from
+    another system are dropped and counted (``foreign``); a scan holding a track in an
+    unsupported frame is dropped whole (``unreadable_scans``): what is left of it would tell
+    the machine it saw nobody where it could not read what it saw. A scan before the time map
+    is ready is dropped (``unmapped_scans``).
     """
 
     def __init__(self, time_map: TimeMap, system_id: Callable[[], int | None], log: logging.LoggerAdapter | logging.Logger) -> None:
@@ -45,12 +51,16 @@ class ScanAssembler:
         self.scans = 0
         self.unmapped_scans = 0
         self.foreign = 0
+        self.unreadable_scans = 0
         self._logged_frames: set[int] = set()
+        self._boot_ms: int | None = None  # the open scan's stamp, its tracks, and whether one was unreadable
+        self._tracks: list[Contact] = []
+        self._unreadable = False
 
-    def feed(self, messages: Iterable[MAVLinkMessage]) -> list[Contacts]:
+    def feed(self, messages: Iterable[MAVLinkMessage], *, datagram: bool = True) -> list[Contacts]:
+        """The scans these messages complete: all of them over a datagram, those the next
+        scan's first track closes over a stream (``datagram=False``)."""
         scans: list[Contacts] = []
-        boot_ms: int | None = None
-        tracks: list[Contact] = []
         for message in messages:
             if message.get_type() != "OBSTACLE_DISTANCE_3D":
                 continue
@@ -58,25 +68,32 @@ class ScanAssembler:
             if own is not None and message.get_srcSystem() != own:
                 self.foreign += 1
                 continue
-            if boot_ms is not None and message.time_boot_ms != boot_ms:
-                self._close(boot_ms, tracks, scans)
-                tracks = []
-            boot_ms = int(message.time_boot_ms)
+            if self._boot_ms is not None and message.time_boot_ms != self._boot_ms:
+                self._close(scans)
+            self._boot_ms = int(message.time_boot_ms)
             if message.obstacle_id == NO_OBSTACLE_ID:
                 continue
             if message.frame != mavlink.MAV_FRAME_LOCAL_NED:
                 if message.frame not in self._logged_frames:
                     self._logged_frames.add(message.frame)
-                    self._log.warning("radar track in frame %d ignored (only MAV_FRAME_LOCAL_NED)", message.frame)
+                    self._log.warning("radar track in frame %d: its scans are dropped (only MAV_FRAME_LOCAL_NED)",
+                                      message.frame)
+                self._unreadable = True
                 continue
             contact = translate.contact_from_ned(message.x, message.y)
             if contact is not None:
-                tracks.append(contact)
-        if boot_ms is not None:
-            self._close(boot_ms, tracks, scans)
+                self._tracks.append(contact)
+        if datagram and self._boot_ms is not None:
+            self._close(scans)
         return scans
 
-    def _close(self, boot_ms: int, tracks: list[Contact], scans: list[Contacts]) -> None:
+    def _close(self, scans: list[Contacts]) -> None:
+        boot_ms, tracks, unreadable = self._boot_ms, self._tracks, self._unreadable
+        self._boot_ms, self._tracks, self._unreadable = None, [], False
+        assert boot_ms is not None
+        if unreadable:
+            self.unreadable_scans += 1
+            return
         t_s = self._time.to_gps_s(boot_ms)
         if t_s is None:
             self.unmapped_scans += 1
@@ -109,7 +126,7 @@ class MavlinkRadar:
         while True:
             data = await self._transport.recv()
             messages = self._codec.decode(data, datagram=self._transport.datagrams)
-            for scan in self.assembler.feed(messages):
+            for scan in self.assembler.feed(messages, datagram=self._transport.datagrams):
                 yield scan
 
     async def run(self, on_scan: Callable[[Contacts], None]) -> None:
@@ -133,7 +150,8 @@ class MavlinkRadar:
     def _receive_safely(self, data: bytes, on_scan: Callable[[Contacts], None]) -> None:
         """One datagram's scans; in a transport callback an escaping error would close the socket."""
         try:
-            for scan in self.assembler.feed(self._codec.decode(data, datagram=self._transport.datagrams)):
+            datagrams = self._transport.datagrams
+            for scan in self.assembler.feed(self._codec.decode(data, datagram=datagrams), datagram=datagrams):
                 on_scan(scan)
         except Exception:
             if not self._callback_failed:
