@@ -578,6 +578,13 @@ class Agent:
             self._emit("trigger_ignored", reason=verdict.reason)
             return
         trigger = verdict.trigger
+        if self._released:
+            # The pilot (or a failsafe) has the aircraft: a new run would fly in the machine's head
+            # only, and report an assignment nobody flies. GUIDED/OFFBOARD handed back first, then
+            # a re-trigger, is the recovery.
+            self.log.warning("trigger %08x ignored: released, the pilot has the aircraft", trigger.trigger_id)
+            self._emit("trigger_ignored", reason="released: the pilot has the aircraft")
+            return
         if self.trigger is not None and trigger.t0_gps_s <= self.trigger.t0_gps_s:
             self.log.warning("trigger %08x ignored: it starts before the run it would replace", trigger.trigger_id)
             self._emit("trigger_ignored", reason="starts no later than the run in progress")
@@ -758,7 +765,7 @@ class Agent:
             self._emit("failed", iteration=None, reason=str(exc))
             return await self._hand_back(AgentResult("failed", reason=str(exc)))
         stopped = not await self._until(
-            lambda: self.config.exit_when_done and self.driver is not None and self.driver.done,
+            lambda: self.config.exit_when_done and self.driver is not None and self.driver.done and self._successor is None,
             on_tick=False,
         )
         final = None if self.driver is None else self.driver.final

@@ -378,3 +378,55 @@ def test_an_agent_that_hears_no_autopilot_says_so(mission, monkeypatch, caplog):
         run(go())
     said = [r.message for r in caplog.records if "no autopilot heard" in r.message]
     assert len(said) == 1 and "5 frames, none an autopilot's HEARTBEAT" in said[0]
+
+
+class _AssignsAfter(ScriptedMachine):
+    assign_after_s = 8.0
+
+
+def _triggered_and_engaged(h: AgentHarness):
+    async def go():
+        h.start()
+        await h.until_event("waiting_trigger")
+        await h.until_localised()
+        h.send_trigger(1.0)
+        await h.until_event("engaged")
+    return go()
+
+
+def test_a_re_trigger_while_the_pilot_has_the_aircraft_is_ignored(mission):
+    """A new run after a release flew in the machine's head only (no setpoints) and reported an
+    assignment nobody flies; the summary counted the aircraft as allocated."""
+
+    async def go():
+        h = AgentHarness(mission, machine_factory=_AssignsAfter)
+        await _triggered_and_engaged(h)
+        await h.fly(2.0)
+        h.pilot_set_mode("LOITER")
+        await h.until_event("released")
+        h.send_trigger(3.0, trigger_id=8)
+        await h.fly(20.0)
+        await h.finish()
+        return h
+
+    h = run(go())
+    assert h.events.values("trigger_ignored", "reason") == ["released: the pilot has the aircraft"]
+    assert h.events.names().count("trigger") == 1 and h.vehicle.mode_name == "LOITER"
+
+
+def test_with_exit_when_done_a_re_trigger_is_flown_not_dropped(mission):
+    """The old run reached its station before the new t0: the agent handed back and exited on
+    the old, muted run's outcome, and the re-trigger never flew."""
+
+    async def go():
+        h = AgentHarness(mission, machine_factory=_AssignsAfter, config=AgentConfig(exit_when_done=True))
+        await _triggered_and_engaged(h)
+        await h.fly(1.0)
+        h.send_trigger(20.0, trigger_id=8)
+        await h.until(lambda: h.task.done(), seconds=60.0)
+        return h, h.task.result()
+
+    h, result = run(go())
+    assert result.outcome == "assigned"
+    names = h.events.names()
+    assert names.count("trigger") == 2 and names.index("assigned") > [i for i, n in enumerate(names) if n == "trigger"][1]
