@@ -210,6 +210,26 @@ def test_sender_without_any_autopilot_gives_up_clearly():
         asyncio.run(go())
 
 
+@pytest.mark.parametrize(("source", "time_unix_usec"), [
+    ((255, 190), 1_800_000_000_000_000),  # another ground station's clock
+    ((1, 1), 315_532_800_000_000),  # an autopilot RTC never set: 1980
+    ((1, 1), 2**63),  # a corrupt field
+])
+def test_the_sender_counts_t0_only_from_an_autopilots_gps_time(source, time_unix_usec):
+    """t0 counted from any SYSTEM_TIME made a trigger every aircraft drops (stale or too far
+    ahead) while the command said "sent", or near 2^64 a struct.error traceback."""
+    async def go():
+        gcs_end, far = memory_pair()
+        autopilot = Codec(1, mavlink.MAV_COMP_ID_AUTOPILOT1)
+        far.send(autopilot.encode(mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 4, mavlink.MAV_STATE_ACTIVE, 3)))
+        far.send(Codec(*source).encode(mavlink.MAVLink_system_time_message(time_unix_usec, 1000)))
+        await send_trigger(gcs_end, HASH, 5.0, wait_s=0.3)
+
+    with pytest.raises(LinkError, match="no autopilot GPS time"):
+        asyncio.run(go())
+
+
 # -- the agent end to end ------------------------------------------------------------------
 
 @pytest.fixture(scope="module")

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from ata_companion.errors import ConfigError, LinkError
 from ata_companion.link.codec import Codec, GCS_SYSTEM_ID, MAVLinkMessage, mavlink
+from ata_companion.link.timebase import EARLIEST_PLAUSIBLE_UNIX_S, LATEST_PLAUSIBLE_UNIX_S
 from ata_companion.link.transport import Transport
 
 __all__ = [
@@ -202,9 +203,23 @@ async def _gps_time_after(transport: Transport, codec: Codec, due_gps_s: float, 
         except TimeoutError:
             break
         for message in codec.decode(data, datagram=transport.datagrams):
-            if message.get_type() == "SYSTEM_TIME" and message.time_unix_usec > 0:
-                latest_gps_s = max(latest_gps_s, message.time_unix_usec * 1e-6)
+            gps_s = _autopilot_gps_time_s(message) if message.get_type() == "SYSTEM_TIME" else None
+            if gps_s is not None:
+                latest_gps_s = max(latest_gps_s, gps_s)
     return latest_gps_s
+
+
+def _autopilot_gps_time_s(message: MAVLinkMessage, heard: set[int] | None = None) -> float | None:
+    """A SYSTEM_TIME's GPS time in seconds, if an autopilot sent it (of ``heard``, if given) and
+    it is a GPS time at all: t0 counts from it, and a ground station's clock, an RTC never set
+    (1980) or a corrupt field (2^63 us) made a trigger every aircraft drops as stale or too far
+    ahead, while this command said "sent" (or, near 2^64, a struct.error traceback)."""
+    if message.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1 or message.get_srcSystem() == GCS_SYSTEM_ID:
+        return None
+    if heard is not None and message.get_srcSystem() not in heard:
+        return None
+    gps_s = message.time_unix_usec * 1e-6
+    return gps_s if EARLIEST_PLAUSIBLE_UNIX_S <= gps_s <= LATEST_PLAUSIBLE_UNIX_S else None
 
 
 async def send_trigger(
@@ -272,8 +287,8 @@ async def send_trigger(
                 heard.add(source)
                 if source not in asked:
                     ask_for_time(source)
-            elif kind == "SYSTEM_TIME" and message.time_unix_usec > 0:
-                gps_now_s = message.time_unix_usec * 1e-6
+            elif kind == "SYSTEM_TIME" and (gps_s := _autopilot_gps_time_s(message, heard)) is not None:
+                gps_now_s = gps_s
     trigger = Trigger(
         t0_gps_s=gps_now_s + start_in_s,
         trigger_id=secrets.randbits(32),
