@@ -248,6 +248,9 @@ class Agent:
                 tasks.append(group.create_task(self._prepare_plans()))
                 group.create_task(self._supervise(tasks))
         finally:
+            if self.view.system_id is not None:
+                for message in self._status.flush():  # the last lines (failed, handed back) were still queued
+                    self.conn.send(message)
             self.conn.close()
             if hasattr(self.radar, "close"):
                 self.radar.close()  # type: ignore[union-attr]

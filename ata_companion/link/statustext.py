@@ -4,7 +4,10 @@ ArduPilot and PX4 forward a companion's STATUSTEXT to the ground station, so a p
 QGroundControl or MAVProxy sees every aircraft's progress without any link between aircraft.
 Every line starts with ``ATA <system id>`` (docs/wire.md has the forms a tool may parse) and
 fits MAVLink's 50 characters. Lines are rate-limited (``MIN_INTERVAL_S`` apart): a burst is
-queued, and if the queue overflows the oldest informational lines go first, never a warning.
+queued, and if the queue overflows the oldest of its least severe lines goes first; a warning
+or an error only once the queue holds nothing else and twice its size. The agent ``flush``es
+the queue as it exits: its last lines (failed, handed back) come in a burst at its end, and
+queued behind the rate limit they were never sent.
 
 Sans-I/O: ``say`` queues a line, ``due(now_s)`` hands out the messages to send now.
 """
@@ -48,8 +51,8 @@ class StatusText:
 
     def say(self, severity: int, text: str) -> None:
         self._queue.append(_Line(severity, text[:MAX_TEXT]))
-        while len(self._queue) > self.max_queue:
-            self._drop_one()
+        while len(self._queue) > self.max_queue and self._drop_one():
+            pass
 
     def due(self, now_s: float) -> list[MAVLinkMessage]:
         """At most one message, once ``min_interval_s`` has passed since the last."""
@@ -59,14 +62,23 @@ class StatusText:
         line = self._queue.popleft()
         return [mavlink.MAVLink_statustext_message(line.severity, line.text.encode("ascii", "replace"))]
 
-    def _drop_one(self) -> None:
+    def flush(self) -> list[MAVLinkMessage]:
+        """Every queued line at once (the agent's exit: there is no later)."""
+        lines, self._queue = list(self._queue), deque()
+        return [mavlink.MAVLink_statustext_message(line.severity, line.text.encode("ascii", "replace")) for line in lines]
+
+    def _drop_one(self) -> bool:
+        """Drop the oldest of the least severe lines; False if it keeps them all (warnings and
+        errors only, up to twice the queue)."""
+        least = max(line.severity for line in self._queue)  # higher numbers are less severe
+        if least <= WARNING and len(self._queue) <= 2 * self.max_queue:
+            return False
         for k, line in enumerate(self._queue):
-            if line.severity >= INFO:  # higher numbers are less severe
+            if line.severity == least:
                 del self._queue[k]
-                self.dropped += 1
-                return
-        self._queue.popleft()
+                break
         self.dropped += 1
+        return True
 
 
 def status_lines(system_id: int | None, rec: dict) -> list[tuple[int, str]]:
