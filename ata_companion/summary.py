@@ -74,6 +74,7 @@ def summarise(
     flying = vehicles - len(gone) - len(not_engaged)
     assigned: dict[int, Mapping[str, Any]] = {}
     failed: dict[int, Mapping[str, Any]] = {}
+    dropped_out: dict[int, Mapping[str, Any]] = {}  # its agent failed after the assignment (an error, a closed link)
     on_station: dict[int, float | None] = {}
     short: dict[str, int] = {}
     abstentions = 0
@@ -86,6 +87,8 @@ def summarise(
             short[subtask] = max(short.get(subtask, 0), int(rec.get("missing") or 1))
         elif kind == "assigned":
             assigned.setdefault(vehicle, rec)
+        elif kind == "failed" and vehicle in assigned:
+            dropped_out.setdefault(vehicle, rec)
         elif kind == "failed":
             failed.setdefault(vehicle, rec)
         elif kind == "decision" and rec.get("abstained"):
@@ -123,6 +126,10 @@ def summarise(
         outcome, reason = "allocated", None
     else:
         outcome, reason = "failed", _failure_reason(flying, assigned, failed, committed_in, stopped)
+    if dropped_out and stopped is None and outcome == "allocated":
+        outcome = "degraded"
+        reason = "stopped flying its subtask after the assignment: " + ", ".join(
+            f"aircraft {v} ({rec.get('reason')})" for v, rec in sorted(dropped_out.items()))
     if released and stopped is None:
         taken = ", ".join(f"aircraft {v} ({rec.get('mode')} at {rec.get('t_s')} s)" for v, rec in sorted(released.items()))
         outcome = "degraded" if outcome == "allocated" else outcome

@@ -88,3 +88,16 @@ def test_a_loss_after_a_decision_the_fleet_then_retried_is_not_held_against_its_
         assert summary["expected"] == allocate(3, tiny.spec.subtasks).as_dict() == summary["allocation"]
         assert summary["unseen_losses"] == ([] if outcome == "allocated" else lost), summary
         assert not summary["silent_wrong"]
+
+
+def test_an_agent_that_fails_after_its_assignment_leaves_the_run_degraded(tiny: Mission) -> None:
+    """An internal error or a closed link on station: the agent handed its aircraft back and the
+    subtask is one short; the run read `allocated` (and the demo exited 0)."""
+    records = _three_allocated(tiny)
+    assigned = next(rec for rec in records if rec["event"] == "assigned")
+    crashed = record("failed", assigned["vehicle"], assigned["t_s"] + 30.0, 0.0, iteration=None,
+                     reason="internal error: ZeroDivisionError: injected")
+    summary = _judged(tiny, [*records, crashed], vehicles=3)
+    assert summary["outcome"] == "degraded" and not summary["correct"], summary
+    assert summary["reason"].startswith(f"stopped flying its subtask after the assignment: aircraft {assigned['vehicle']}")
+    assert _judged(tiny, records, vehicles=3)["outcome"] == "allocated"
