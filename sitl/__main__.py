@@ -21,13 +21,11 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from sitl.autopilots import AUTOPILOTS
-from sitl.config import FRAMES, SitlConfigError, load_mission
+from sitl.config import FRAMES, TICK_HZ_RANGE, SitlConfigError, load_mission
 from sitl.faults import Faults, combine, known_profiles, parse_faults
 from sitl.server import LinkFaults, SitlOptions, SitlServer
 
 MAX_PORT = 65535
-TICK_HZ_RANGE = (1.0, 1000.0)
-"""``--tick-hz``: the range ``sitl.config`` allows the mission's ``simulation.tick_hz``."""
 
 _Type = TypeVar("_Type", bound=Callable[[str], Any])
 

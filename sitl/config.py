@@ -114,6 +114,9 @@ SIMULATION_KEYS = (
 )
 SENSOR_NOISE_KEYS = ("gps_sigma_m", "radar_range_sigma_m", "radar_bearing_sigma_deg", "radar_miss_probability")
 POLYGON_KEYS = ("enu_m", "latlon_deg")
+TICK_HZ_RANGE = (1.0, 1000.0)
+"""Simulation steps per simulated second: ``simulation.tick_hz`` and ``--tick-hz`` alike."""
+
 MAX_COORDINATE_M = 1.0e6
 """No mission spans more than 1000 km from its origin; a larger number is a typo."""
 
@@ -236,7 +239,7 @@ def _simulation(
         min_separation_m=reader.number(sim, "simulation.min_separation_m", lo=0.0, hi=10_000.0, default=0.0),
         noise=reader.boolean(sim, "simulation.noise", default=False),
         sensor_noise=sensor_noise,
-        tick_hz=reader.number(sim, "simulation.tick_hz", lo=1.0, hi=1000.0, default=DEFAULT_TICK_HZ),
+        tick_hz=reader.number(sim, "simulation.tick_hz", lo=TICK_HZ_RANGE[0], hi=TICK_HZ_RANGE[1], default=DEFAULT_TICK_HZ),
         radar_rate_hz=reader.number(sim, "simulation.radar_rate_hz", lo=0.0, hi=1000.0, strict_lo=True, default=10.0),
         telemetry_rate_hz=reader.number(
             sim, "simulation.telemetry_rate_hz", lo=0.0, hi=1000.0, strict_lo=True, default=10.0

@@ -43,7 +43,7 @@ from ata_companion.commands.export import inline_yaml
 from ata_companion.commands.run import SETPOINT_RATE_HZ
 from ata_companion.commands.trigger import MAX_START_IN_S
 from ata_companion.summary import summarise
-from sitl.__main__ import TICK_HZ_RANGE
+from sitl.config import TICK_HZ_RANGE
 from sitl.build import World, noise_summary
 from ata_companion.demo import pace
 from ata_companion.errors import AtaError, ConfigError
