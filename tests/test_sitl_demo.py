@@ -370,3 +370,13 @@ def test_px4_flies_the_fixed_wing_mission_too(tmp_path: Path) -> None:
     add_arguments(parser)
     options = options_from_args(parser.parse_args(["--autopilot", "px4", "--report", str(tmp_path / "r")]))
     assert options.autopilot == "px4" and options.mission.frame == "plane" and options.vehicles == 32
+
+
+def test_a_new_run_clears_only_what_an_earlier_run_wrote_in_logs(tmp_path: Path) -> None:
+    from ata_companion.demo.run import files_of_an_earlier_run
+
+    for name in ("agent-001.log", "agent-001.events.jsonl", "agent-012.tlog", "sitl.log", "trigger.log",
+                 "notes.txt", "agent-001.log.bak"):
+        (tmp_path / name).write_text("x")
+    stale = sorted(p.name for p in files_of_an_earlier_run(tmp_path))
+    assert stale == ["agent-001.events.jsonl", "agent-001.log", "agent-012.tlog", "sitl.log", "trigger.log"]

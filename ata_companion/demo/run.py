@@ -139,8 +139,8 @@ def run(args: argparse.Namespace) -> int:
 def options_from_args(args: argparse.Namespace) -> DemoOptions:
     if args.vehicles < 1:
         raise ConfigError("--vehicles", "must be at least 1", args.vehicles)
-    if args.vehicles > 254:
-        raise ConfigError("--vehicles", "MAVLink system ids stop at 254", args.vehicles)
+    if args.vehicles > MAX_SYSTEM_ID:
+        raise ConfigError("--vehicles", f"MAVLink system ids stop at {MAX_SYSTEM_ID}", args.vehicles)
     if args.seed < 0:
         raise ConfigError("--seed", "must be a whole number >= 0", args.seed)
     if args.tick_hz is not None:
@@ -260,9 +260,8 @@ class _Demo:
     # -- the run ---------------------------------------------------------------------------
 
     async def fly(self) -> int:
-        for stale in self.log_dir.glob("*"):
-            if stale.is_file():
-                stale.unlink()  # agents append to their event files
+        for stale in files_of_an_earlier_run(self.log_dir):
+            stale.unlink()  # agents append to their event files
         loop = asyncio.get_running_loop()
         task = asyncio.current_task()
         assert task is not None
@@ -506,6 +505,20 @@ def _lost(world: World, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
     phases = [e for e in mine if e.get("event") == "phase" and (e.get("t_s") or 0.0) <= (silent.get("t_s") or 0.0)]
     return [{"vehicle": vehicle, "t_s": silent.get("t_s"), "time_s": silent.get("time_s"),
              "phase": phases[-1]["new"] if phases else None}]
+
+
+def files_of_an_earlier_run(log_dir: Path) -> list[Path]:
+    """What a run before this one wrote in ``logs/``: the children's logs, the agents' event
+    files and telemetry logs. Only those: everything in it went, whatever a user kept there."""
+    names = {f"{name}.log" for name in ("sitl", "trigger")}
+    for i in range(1, MAX_SYSTEM_ID + 1):
+        agent = agent_name(i)
+        names |= {f"{agent}.log", f"{agent}.events.jsonl", f"{agent}.tlog"}
+    return [path for path in log_dir.glob("*") if path.name in names and path.is_file()]
+
+
+MAX_SYSTEM_ID = 254
+"""Aircraft system ids 1..254 (255 is the ground station's)."""
 
 
 def agent_name(system_id: int) -> str:
