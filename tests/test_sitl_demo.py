@@ -380,3 +380,23 @@ def test_a_new_run_clears_only_what_an_earlier_run_wrote_in_logs(tmp_path: Path)
         (tmp_path / name).write_text("x")
     stale = sorted(p.name for p in files_of_an_earlier_run(tmp_path))
     assert stale == ["agent-001.events.jsonl", "agent-001.log", "agent-012.tlog", "sitl.log", "trigger.log"]
+
+
+@pytest.mark.slow
+@pytest.mark.udp
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="the kill finds the agent in /proc")
+def test_an_agent_killed_after_its_assignment_is_not_reported_allocated(tmp_path: Path) -> None:
+    """An agent killed outright (out of memory, SIGKILL) on its way to station writes no record:
+    the demo waited for it until its time limit and then said "allocated". Now it notices the
+    exit, flies the others on, says which agent exited, and exits 1."""
+    report_dir = tmp_path / "report"
+    events = report_dir / "logs" / "agent-002.events.jsonl"
+    with _tiny_demo(report_dir, 4) as (demo, _):
+        _wait_for(demo, lambda: events.is_file() and '"assigned"' in events.read_text(errors="replace"),
+                  "aircraft 2 never assigned", 120.0)
+        (pid, _cmdline), = (line.split(": ", 1) for line in _processes_mentioning(f"--events {events} "))
+        os.kill(int(pid), signal.SIGKILL)
+        _, stderr = demo.communicate(timeout=120.0)
+    assert demo.returncode == 1, stderr[-3000:]
+    assert f"agent-002 exited ({-signal.SIGKILL}) during the flight" in stderr
+    assert json.loads((report_dir / "sitl.json").read_text())["agents_exited_in_flight"] == {"agent-002": -9}

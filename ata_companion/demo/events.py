@@ -137,6 +137,14 @@ class FleetRecord:
             if kind == "failed":
                 aircraft.phase = "failed"  # also when the shell failed, which the machine never says
 
+    def exited(self, system_id: int) -> None:
+        """Its agent's process ended during the flight (killed, out of memory, a crash): it
+        reports nothing more, so the fleet does not wait for it (its last phase is kept as a
+        failure: the demo's exit status says so)."""
+        aircraft = self._aircraft[system_id]
+        if aircraft.phase != "on_station":
+            aircraft.phase = "failed"
+
     # -- the fleet's state --------------------------------------------------------------
 
     def count(self, attribute: str) -> int:

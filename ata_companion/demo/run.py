@@ -235,6 +235,7 @@ class _Demo:
         self.started_wall_s = started_wall_s
         self.spec = options.mission.spec
         self.log_dir = options.report_dir / "logs"
+        self.exited_in_flight: dict[str, int] = {}  # agents whose process ended on its own, and how
         self.mission_file = self.log_dir / "mission.inline.yaml"
         # The world ata-sitl builds from the same mission, seed and faults: which aircraft a loss takes.
         self.world = lockstep.make_world(options.mission, options.vehicles, options.seed, noise=options.noise,
@@ -372,6 +373,7 @@ class _Demo:
         while True:
             self._read_events()
             self._check_sitl()
+            self._note_exited_agents()
             now_gps = self.tracker.gps_now_s
             t_s = None if now_gps is None else now_gps - t0
             self.progress.show(self._status(t_s))
@@ -388,6 +390,17 @@ class _Demo:
                 self.group.sample_cpu()
             self._adjust_pace()
             await asyncio.sleep(POLL_WALL_S)
+
+    def _note_exited_agents(self) -> None:
+        """An agent runs until the demo stops it (no --exit-when-done): one that ended on its own
+        in flight crashed or was killed, and one killed outright writes no record saying so."""
+        for system_id, agent in enumerate(self.agents, start=1):
+            code = agent.exit_code()
+            if code is not None and agent.name not in self.exited_in_flight:
+                self.exited_in_flight[agent.name] = code
+                self.fleet.exited(system_id)
+                print(f"ata-companion: {agent.name} exited ({code}) during the flight; logs in {self.log_dir}",
+                      file=sys.stderr)
 
     def _adjust_pace(self) -> None:
         """Under ``--speedup auto``, a new rate for the simulator every ``PACE_PERIOD_WALL_S``."""
@@ -475,6 +488,7 @@ class _Demo:
                       "radar": [o.radar_port(0), o.radar_port(o.vehicles - 1)]},
             "autopilot": o.autopilot, "tick_hz": o.tick_hz, "setpoint_rate_hz": o.setpoint_rate_hz,
             "exit_codes": {c.name: c.exit_code() for c in self.group.children},
+            "agents_exited_in_flight": self.exited_in_flight,
             "cpu_s": _cpu_summary(self.group.cpu_s),
         }
         (o.report_dir / "sitl.json").write_text(json.dumps(run_info, indent=2) + "\n", encoding="utf-8")  # linked by report.html
@@ -489,7 +503,7 @@ class _Demo:
               + (f" (x{achieved:g} in flight)" if achieved else "")
               + (f", agents' lag max {run_info['agent_lag_s']['max']:.2f} s" if lags else ""), file=sys.stderr)
         print(f"report: {out.resolve()}", file=sys.stderr)
-        return 0 if summary["outcome"] == "allocated" else 1
+        return 0 if summary["outcome"] == "allocated" and not self.exited_in_flight else 1
 
 
 def _lost(world: World, events: list[dict[str, Any]]) -> list[dict[str, Any]]:
