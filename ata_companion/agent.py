@@ -49,7 +49,7 @@ from ata_companion.link.statustext import StatusText, status_lines
 from ata_companion.link.streams import StreamKeeper
 from ata_companion.link.telemetry import AutopilotView, ClockAdvanced, Identified, ModeChanged, Rebooted, Unsupported
 from ata_companion.link.transport import Transport
-from ata_companion.link.trigger import Trigger, TriggerFilter
+from ata_companion.link.trigger import Trigger, TriggerFilter, parse_trigger
 from ata_companion.records import record
 
 __all__ = ["Agent", "AgentConfig", "AgentResult", "JsonLinesSink", "MissionLike"]
@@ -577,6 +577,11 @@ class Agent:
         if verdict is None:
             return
         if verdict.trigger is None:
+            copy = parse_trigger(message)
+            if self.trigger is not None and copy is not None and copy.trigger_id == self.trigger.trigger_id:
+                # the sender's repeat copies of the trigger this agent took: expected, not news
+                self.log.debug("trigger %08x: a repeat copy (%s)", copy.trigger_id, verdict.reason)
+                return
             self.log.warning("trigger ignored: %s", verdict.reason)
             self._emit("trigger_ignored", reason=verdict.reason)
             return

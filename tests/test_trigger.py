@@ -296,6 +296,9 @@ def test_agent_without_a_key_ignores_a_replay_of_the_trigger_it_took(mission):
     h, started = _agent_hears(mission, frames)
     assert started and h.agent.trigger.trigger_id == 11
     assert len(h.events.of("trigger")) == 1
+    # the repeat copy of the trigger it took is expected (the sender sends ten): no record;
+    # the other trigger, which starts no later than the run it would replace, is one
+    assert [r["reason"] for r in h.events.of("trigger_ignored")] == ["starts no later than the run in progress"]
 
 
 def test_the_signing_key_never_reaches_the_logs(mission, caplog):
