@@ -40,3 +40,8 @@ class CommandRejected(AtaError):
         self.command = command
         self.result = result
         super().__init__(message)
+
+
+def not_utf8(exc: UnicodeDecodeError) -> str:
+    """``not UTF-8 text (byte 0xff at offset 0)``: where a file the user named stops being text."""
+    return f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"

@@ -36,7 +36,7 @@ from ata_companion.core import geometry
 from ata_companion.core.altitude import AltitudePlan, band_limit_m
 from ata_companion.core.config import AtaParams, MissionSpec, SensorModel, Subtask, VehicleLimits
 from ata_companion.core.spacing import airframe_speed_band
-from ata_companion.errors import ConfigError
+from ata_companion.errors import ConfigError, not_utf8
 from ata_companion.geo.enu import enu_of_latlon
 from ata_companion.geo.shapes import CIRCLE, Shape, describe
 from ata_companion.mission_node import Node, PairLimits
@@ -170,11 +170,6 @@ def _written(node: yaml.Node) -> str:
     return "a mapping" if isinstance(node, yaml.MappingNode) else "a list"
 
 
-def _not_utf8(exc: UnicodeDecodeError) -> str:
-    """``not UTF-8 text (byte 0xff at offset 0)``: where the file stops being text."""
-    return f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
-
-
 def load_mission(path: str | Path | None = None) -> Mission:
     """Read, validate and convert a mission file (``None`` = the built-in default)."""
     source = Path(path) if path is not None else default_mission_path()
@@ -183,7 +178,7 @@ def load_mission(path: str | Path | None = None) -> Mission:
     except OSError as exc:
         raise ConfigError(str(source), f"cannot read the mission file: {exc.strerror}") from None
     except UnicodeDecodeError as exc:
-        raise ConfigError(str(source), f"the mission file is {_not_utf8(exc)}") from None
+        raise ConfigError(str(source), f"the mission file is {not_utf8(exc)}") from None
     try:
         document = yaml.load(text, Loader=MissionLoader)
     except yaml.YAMLError as exc:

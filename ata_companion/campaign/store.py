@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import IO, Any
 
-from ata_companion.errors import ConfigError
+from ata_companion.errors import ConfigError, not_utf8
 
 OUTCOMES = frozenset({"allocated", "degraded", "failed"})
 """``summary.summarise``'s outcomes."""
@@ -36,8 +36,7 @@ def read_finished(path: str | Path) -> dict[str, dict[str, Any]]:
     except FileNotFoundError:
         return {}
     except UnicodeDecodeError as exc:
-        raise ConfigError("--out", f"not a results file: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
-                          f"{exc.start})", str(path)) from None
+        raise ConfigError("--out", f"not a results file: {not_utf8(exc)}", str(path)) from None
     except OSError as exc:
         raise ConfigError("--out", f"cannot read the results file: {exc.strerror}", str(path)) from None
     finished: dict[str, dict[str, Any]] = {}
