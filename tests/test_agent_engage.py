@@ -13,6 +13,7 @@ from ata_companion.link.autopilot import ARDUCOPTER
 from ata_companion.link.codec import mavlink
 from ata_companion.mission import load_mission
 from tests.harness import AgentHarness, ScriptedMachine
+from tests.test_agent_failures import _triggered
 from tests.missions import COPTERS, MONTEREY
 
 SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
@@ -28,11 +29,13 @@ def run(coro):
     return asyncio.run(asyncio.wait_for(coro, 60))
 
 
+async def _engaged(h: AgentHarness) -> None:
+    await _triggered(h)
+    await h.until_event("engaged")
+
+
 async def _taking_off(h: AgentHarness) -> None:
-    h.start()
-    await h.until_event("waiting_trigger")
-    await h.until_localised()
-    h.send_trigger(1.0)
+    await _triggered(h)
     await h.until_event("taking_off")
     await h.until(lambda: h.vehicle.alt_m >= 12.0)
 
@@ -125,10 +128,7 @@ def test_an_internal_error_during_the_take_off_hands_the_copter_back(mission):
     async def go():
         h = AgentHarness(mission, config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground",
                          machine_factory=_RaisingWhileClimbing)
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
+        await _triggered(h)
         await h.until(lambda: h.task.done())
         return h, h.task.result()
 
@@ -146,10 +146,7 @@ def test_px4s_own_take_off_modes_are_no_takeover(mission):
 
     async def go():
         h = AgentHarness(mission, autopilot="px4", config=AgentConfig(altitude_m=TAKEOFF_ALT_M), start="ground")
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
+        await _triggered(h)
         await h.until_event("engaged", seconds=60.0)
         await h.finish()
         return h
@@ -165,11 +162,7 @@ def test_one_glitched_gps_time_does_not_stop_the_setpoints(mission):
 
     async def go():
         h = AgentHarness(mission)
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
-        await h.until_event("engaged")
+        await _engaged(h)
         await h.fly(1.0)
         glitch = mavlink.MAVLink_system_time_message(round((h.gps_s + 30.0) * 1e6), h.vehicle.time_boot_ms(h.now_s))
         h.send_on_companion_link(h._rewriter.encode(glitch))
@@ -191,11 +184,7 @@ def test_no_fresh_fix_for_three_seconds_stops_the_setpoints_until_fixes_return(m
 
     async def go():
         h = AgentHarness(mission)
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
-        await h.until_event("engaged")
+        await _engaged(h)
         await h.fly(2.0)
         h.degrade_fix(mavlink.GPS_FIX_TYPE_NO_FIX)
         await h.until_event("fix_lost")
@@ -222,11 +211,7 @@ def test_a_link_that_ends_for_good_ends_the_agent_non_zero(mission):
 
     async def go():
         h = AgentHarness(mission)
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
-        await h.until_event("engaged")
+        await _engaged(h)
         await h.fly(1.0)
         h.link_ap.close()
         await h.until(lambda: h.task.done(), seconds=10.0)
@@ -245,10 +230,7 @@ def test_a_px4_plane_released_gets_its_trim_back_even_if_the_first_param_set_is_
 
     async def go():
         h = AgentHarness(plane_mission, autopilot="px4", machine_factory=_FastTurn)
-        h.start()
-        await h.until_event("waiting_trigger")
-        h.send_trigger(1.0)
-        await h.until_event("engaged")
+        await _engaged(h)
         await h.fly(3.0)
         dropped = []
 
@@ -326,10 +308,7 @@ def test_a_lost_ack_of_guided_is_not_resent_over_the_pilots_mode(mission):
             hear(data)
 
         h._to_agent = without_the_first_mode_ack
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
+        await _triggered(h)
         await h.until(lambda: h.vehicle.mode_name == "GUIDED")
         h.pilot_set_mode("RTL")
         # the ACK timeout is wall time: give it its second while the simulation flies on
@@ -384,23 +363,13 @@ class _AssignsAfter(ScriptedMachine):
     assign_after_s = 8.0
 
 
-def _triggered_and_engaged(h: AgentHarness):
-    async def go():
-        h.start()
-        await h.until_event("waiting_trigger")
-        await h.until_localised()
-        h.send_trigger(1.0)
-        await h.until_event("engaged")
-    return go()
-
-
 def test_a_re_trigger_while_the_pilot_has_the_aircraft_is_ignored(mission):
     """A new run after a release flew in the machine's head only (no setpoints) and reported an
     assignment nobody flies; the summary counted the aircraft as allocated."""
 
     async def go():
         h = AgentHarness(mission, machine_factory=_AssignsAfter)
-        await _triggered_and_engaged(h)
+        await _engaged(h)
         await h.fly(2.0)
         h.pilot_set_mode("LOITER")
         await h.until_event("released")
@@ -420,7 +389,7 @@ def test_with_exit_when_done_a_re_trigger_is_flown_not_dropped(mission):
 
     async def go():
         h = AgentHarness(mission, machine_factory=_AssignsAfter, config=AgentConfig(exit_when_done=True))
-        await _triggered_and_engaged(h)
+        await _engaged(h)
         await h.fly(1.0)
         h.send_trigger(20.0, trigger_id=8)
         await h.until(lambda: h.task.done(), seconds=60.0)
