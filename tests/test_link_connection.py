@@ -153,6 +153,13 @@ def test_lost_acks_are_resent_for_the_whole_retry_window():
     assert [m.confirmation for m in seen] == [8]
 
 
+def _outside_the_dialect(codec: Codec, msg_id: int) -> bytes:
+    """A MAVLink 2 frame whose message id (bytes 7-9) no dialect has."""
+    frame = bytearray(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
+    frame[7:10] = msg_id.to_bytes(3, "little")
+    return bytes(frame)
+
+
 def test_handler_errors_and_unknown_messages_do_not_stop_the_reader(caplog):
     async def go():
         near, far = memory_pair()
@@ -165,10 +172,9 @@ def test_handler_errors_and_unknown_messages_do_not_stop_the_reader(caplog):
 
         task = asyncio.create_task(conn.run(handler))
         codec = Codec(1, 1)
-        unknown = bytearray(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
-        unknown[7:10] = (12345).to_bytes(3, "little")  # a message id outside the dialect
+        unknown = _outside_the_dialect(codec, 12345)
         for _ in range(2):
-            far.send(bytes(unknown))
+            far.send(unknown)
             far.send(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
         while len(handled) < 2:
             await asyncio.sleep(0)
@@ -245,9 +251,7 @@ def test_many_message_ids_outside_the_dialect_are_counted_and_only_a_few_logged(
         task = asyncio.create_task(conn.run(lambda m: None))
         codec = Codec(1, 1)
         for msg_id in range(20_000, 20_050):
-            frame = bytearray(codec.encode(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)))
-            frame[7:10] = msg_id.to_bytes(3, "little")
-            far.send(bytes(frame))
+            far.send(_outside_the_dialect(codec, msg_id))
         while conn.unknown_received < 50:
             await asyncio.sleep(0)
         far.close()
