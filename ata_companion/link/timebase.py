@@ -25,6 +25,41 @@ EARLIEST_PLAUSIBLE_UNIX_S = 1_420_070_400.0
 #: GPS time after this (2100-01-01) is a corrupt field (``time_unix_usec`` near 2^64, say).
 LATEST_PLAUSIBLE_UNIX_S = 4_102_444_800.0
 
+NEAR, CONFIRMED, HELD = "near", "confirmed", "held"
+
+
+class _JumpGate:
+    """A quantity that may jump, believed only when the next sample agrees with the jump.
+
+    ``judge(current, sample)``: ``NEAR`` when the sample is within ``tolerance`` of the value
+    held now; ``CONFIRMED`` when it jumped but agrees with the jump heard just before it;
+    else ``HELD`` (it is remembered, to be confirmed by the next). A held jump the next sample
+    does not confirm was a lone outlier (``outliers``). The boot stamps and the GPS offset
+    both pass one, each with its own tolerance.
+    """
+
+    __slots__ = ("tolerance", "_pending", "outliers")
+
+    def __init__(self, tolerance: float) -> None:
+        self.tolerance = tolerance
+        self._pending: float | None = None
+        self.outliers = 0
+
+    def judge(self, current: float, sample: float) -> str:
+        pending, self._pending = self._pending, None
+        if abs(sample - current) <= self.tolerance:
+            verdict = NEAR
+        elif pending is not None and abs(sample - pending) <= self.tolerance:
+            return CONFIRMED
+        else:
+            self._pending, verdict = sample, HELD
+        if pending is not None:
+            self.outliers += 1
+        return verdict
+
+    def forget(self) -> None:
+        self._pending = None
+
 
 class TimeMap:
     """One aircraft's boot-clock to GPS-time map, and its autopilot "now".
@@ -43,18 +78,15 @@ class TimeMap:
         step_threshold_s: float = 0.5,
         smoothing: float = 0.2,
     ) -> None:
-        self._reboot_tolerance_ms = reboot_tolerance_ms
-        self._step_threshold_s = step_threshold_s
         self._smoothing = smoothing
         self._offset_s: float | None = None
-        self._pending_offset_s: float | None = None  # a step heard once, waiting for a second sample
+        self._offset_gate = _JumpGate(step_threshold_s)  # a GPS time step, waiting for a second sample
         self._latest_boot_ms: int | None = None
-        self._pending_boot_ms: int | None = None  # a jump heard once, waiting for the next message
+        self._boot_gate = _JumpGate(reboot_tolerance_ms)  # a boot stamp's jump, waiting for the next message
         self.held = False  # the last boot time given was held back as a jump not yet confirmed
         self._last_now_s: float | None = None
         self.reboots = 0
         self.steps = 0
-        self.outliers = 0
 
     @property
     def ready(self) -> bool:
@@ -68,6 +100,11 @@ class TimeMap:
     def latest_boot_ms(self) -> int | None:
         return self._latest_boot_ms
 
+    @property
+    def outliers(self) -> int:
+        """Samples dropped as lone jumps: boot stamps and GPS time steps the next did not confirm."""
+        return self._boot_gate.outliers + self._offset_gate.outliers
+
     def on_boot_ms(self, time_boot_ms: int) -> bool:
         """Note a message's boot time; returns True if it advanced the autopilot clock.
 
@@ -75,27 +112,19 @@ class TimeMap:
         should not be used) until the next message confirms it; one that does not confirm it
         drops it (``outliers``)."""
         latest = self._latest_boot_ms
-        tolerance = self._reboot_tolerance_ms
-        self.held = False
-        if latest is not None and abs(time_boot_ms - latest) > tolerance:
-            pending = self._pending_boot_ms
-            if pending is None or abs(time_boot_ms - pending) > tolerance:
-                if pending is not None:
-                    self.outliers += 1
-                self._pending_boot_ms = time_boot_ms
-                self.held = True
-                return False
-            self._pending_boot_ms = None
+        verdict = NEAR if latest is None else self._boot_gate.judge(latest, time_boot_ms)
+        self.held = verdict == HELD
+        if verdict == HELD:
+            return False
+        if verdict == CONFIRMED:
+            assert latest is not None
             if time_boot_ms < latest:  # confirmed back: a reboot
                 self.reboots += 1
                 self._offset_s = None
-                self._pending_offset_s = None
+                self._offset_gate.forget()
                 self._last_now_s = None
             self._latest_boot_ms = time_boot_ms
             return True
-        if self._pending_boot_ms is not None:
-            self.outliers += 1  # the jump heard before was a lone stamp
-            self._pending_boot_ms = None
         if latest is None or time_boot_ms > latest:
             self._latest_boot_ms = time_boot_ms
             return True
@@ -111,19 +140,13 @@ class TimeMap:
         measured = unix_s - time_boot_ms * 1e-3
         if self._offset_s is None:
             self._offset_s = measured
-        elif abs(measured - self._offset_s) <= self._step_threshold_s:
-            if self._pending_offset_s is not None:
-                self.outliers += 1  # the step heard before was a lone sample
-                self._pending_offset_s = None
+            return
+        verdict = self._offset_gate.judge(self._offset_s, measured)
+        if verdict == NEAR:
             self._offset_s += self._smoothing * (measured - self._offset_s)
-        elif self._pending_offset_s is not None and abs(measured - self._pending_offset_s) <= self._step_threshold_s:
-            self._pending_offset_s = None
+        elif verdict == CONFIRMED:
             self._offset_s = measured
             self.steps += 1
-        else:
-            if self._pending_offset_s is not None:
-                self.outliers += 1  # the step heard before was a lone sample
-            self._pending_offset_s = measured
 
     def to_gps_s(self, time_boot_ms: int) -> float | None:
         """GPS time of a message stamped ``time_boot_ms``; None until the map is ready."""
