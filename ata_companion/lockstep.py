@@ -31,7 +31,7 @@ from ata_companion.records import record
 from ata_companion.summary import summarise
 from sitl.build import LostAircraft, World, build_world, noise_summary
 from sitl.config import SitlConfigError, SitlMission, parse_mission
-from sitl.faults import NO_FAULTS, Faults
+from sitl.faults import Faults, parse_faults
 
 TIME_LIMIT_MARGIN_S = 600.0
 """Beyond the schedule's longest run and two transits: time to reach the subtasks."""
@@ -64,8 +64,29 @@ def world_mission(mission: Mission) -> SitlMission:
         raise ConfigError(exc.key_path or mission.path, exc.problem) from None
 
 
-def make_world(mission: Mission, vehicles: int, seed: int, *, noise: bool | None = None, faults: Faults = NO_FAULTS) -> World:
-    """The world of one run, exactly as ``ata-sitl`` builds it for the same arguments."""
+def mission_faults(mission: Mission) -> Faults:
+    """The mission's own ``simulation.faults``: what a run flies when no ``--faults`` is given."""
+    return parse_faults(world_mission(mission).simulation.faults)
+
+
+def lockstep_faults(mission: Mission, faults: Faults | None) -> Faults:
+    """What a lockstep run flies: ``faults``, or the mission's when None; ``all`` without its
+    link part, and a link profile asked for by name a ``ConfigError`` naming where it was asked."""
+    source = "--faults"
+    if faults is None:
+        faults, source = mission_faults(mission), "simulation.faults"
+    if faults.any_link and "all" not in faults.names:
+        raise ConfigError(source, "link faults exist only on the MAVLink path (--sitl, ata-sitl)", ",".join(faults.names))
+    return faults.without_link()
+
+
+def make_world(
+    mission: Mission, vehicles: int, seed: int, *, noise: bool | None = None, faults: Faults | None = None
+) -> World:
+    """The world of one run, exactly as ``ata-sitl`` builds it for the same arguments
+    (``faults`` None: the mission's, as ``ata-sitl`` without ``--faults``)."""
+    if faults is None:
+        faults = mission_faults(mission)
     try:
         return build_world(world_mission(mission), vehicles, seed, faults=faults, noise=noise)
     except ValueError as exc:
@@ -78,22 +99,22 @@ def simulate(
     seed: int,
     *,
     noise: bool | None = None,
-    faults: Faults = NO_FAULTS,
+    faults: Faults | None = None,
     record_period_s: float = 2.0,
     max_time_s: float | None = None,
     retrigger_s: float | None = None,
 ) -> Run:
-    """Fly one whole mission in lockstep and summarise it (``noise`` None: the mission's).
+    """Fly one whole mission in lockstep and summarise it (``noise`` and ``faults`` None: the
+    mission's ``simulation.noise`` and ``simulation.faults``).
 
     Link faults exist only on the MAVLink path: ``all`` drops them here, and asking for them
-    by name is a ``ConfigError``. ``retrigger_s``: at that time the operator sends a new
-    trigger (t0 ``RETRIGGER_LEAD_S`` later), as after a loss; every aircraft still flying
-    starts ATA again from where it is, and the summary judges the new run.
+    by name (on the command line or in the mission) is a ``ConfigError``. ``retrigger_s``: at
+    that time the operator sends a new trigger (t0 ``RETRIGGER_LEAD_S`` later), as after a
+    loss; every aircraft still flying starts ATA again from where it is, and the summary
+    judges the new run.
     """
-    if faults.any_link and "all" not in faults.names:
-        raise ConfigError("--faults", "link faults exist only on the MAVLink path (--sitl, ata-sitl)", ",".join(faults.names))
     spec = mission.spec
-    world = make_world(mission, vehicles, seed, noise=noise, faults=faults.without_link())
+    world = make_world(mission, vehicles, seed, noise=noise, faults=lockstep_faults(mission, faults))
     flight = _Flight(spec, world)
     tracks = _Tracks(record_period_s)
     dt_s = spec.ata.control_period_s

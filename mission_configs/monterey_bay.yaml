@@ -132,3 +132,4 @@ simulation:
   tick_hz: 20.0               # ata-sitl's physics steps per simulated second (the lockstep harness steps once per control period)
   radar_rate_hz: 10.0         # radar scans per simulated second (default 10)
   telemetry_rate_hz: 10.0     # ata-sitl's default stream rate (default 10)
+  # faults: [sensors, wind]   # fault profiles every shell flies unless --faults names others (docs/faults.md; default none)

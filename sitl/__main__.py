@@ -137,8 +137,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--noise", action=argparse.BooleanOptionalAction, default=None,
                    help="sensor noise on/off (default: the mission's simulation.noise)")
     p.add_argument("--faults", default=None, metavar="NAME[,NAME...]",
-                   help=f"fault profiles, combined left to right: {', '.join(known_profiles())} (docs/sitl.md); "
-                   "the switches below override them")
+                   help=f"fault profiles, combined left to right: {', '.join(known_profiles())}, or none "
+                   "(default: the mission's simulation.faults; docs/sitl.md); the switches below override them")
     p.add_argument("--loss", type=_probability, default=0.0, help="companion link packet loss, each direction")
     p.add_argument("--latency-ms", type=_non_negative, default=0.0, help="companion link latency (simulated ms)")
     p.add_argument("--jitter-ms", type=_non_negative, default=0.0, help="extra uniform latency 0..J (simulated ms)")
@@ -157,7 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def options_from_args(args: argparse.Namespace) -> SitlOptions:
+def options_from_args(args: argparse.Namespace, mission_faults: str = "") -> SitlOptions:
+    """The run's options; ``mission_faults`` (the mission's ``simulation.faults``) is flown
+    when ``--faults`` is not given, as in every other shell."""
     n = args.vehicles
     if n < 1:
         raise _UsageError(f"--vehicles: must be >= 1, got {n}")
@@ -197,7 +199,7 @@ def options_from_args(args: argparse.Namespace) -> SitlOptions:
         noise=args.noise,
         companion_faults=LinkFaults(args.loss, args.latency_ms / 1000.0, args.jitter_ms / 1000.0),
         radar_faults=LinkFaults(args.radar_loss, args.radar_latency_ms / 1000.0, 0.0),
-        faults=combine(_profiles(args.faults), Faults(
+        faults=combine(_profiles(mission_faults if args.faults is None else args.faults), Faults(
             gps_dropout_probability=args.gps_dropout,
             radar_miss_probability=args.radar_miss,
             radar_false_tracks_per_scan=args.radar_false_tracks,
@@ -285,8 +287,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        options = options_from_args(args)
         mission = load_mission(args.config)
+        options = options_from_args(args, mission.simulation.faults)
+        if args.faults is None and mission.simulation.faults:
+            print(f"ata-sitl: flying the mission's faults (simulation.faults): {mission.simulation.faults}", file=sys.stderr)
         server = SitlServer(mission, options)
     except _UsageError as exc:
         print(f"ata-sitl: error: {exc}", file=sys.stderr)

@@ -18,6 +18,8 @@ import numpy as np
 import pymap3d
 import yaml
 
+from sitl.faults import parse_faults
+
 FRAMES = ("plane", "copter")
 
 
@@ -83,6 +85,9 @@ class Simulation:
     tick_hz: float
     radar_rate_hz: float
     telemetry_rate_hz: float
+    faults: str = ""
+    """``simulation.faults``: the fault profiles a run flies when its command line names none,
+    as ``--faults`` writes them (``"sensors,wind"``; ``""``: none)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +115,7 @@ class SitlMission:
 
 SIMULATION_KEYS = (
     "altitude_m", "altitude_layer_m", "scatter", "min_separation_m", "noise", "sensor_noise",
-    "tick_hz", "radar_rate_hz", "telemetry_rate_hz",
+    "tick_hz", "radar_rate_hz", "telemetry_rate_hz", "faults",
 )
 SENSOR_NOISE_KEYS = ("gps_sigma_m", "radar_range_sigma_m", "radar_bearing_sigma_deg", "radar_miss_probability")
 POLYGON_KEYS = ("enu_m", "latlon_deg")
@@ -244,6 +249,7 @@ def _simulation(
         telemetry_rate_hz=reader.number(
             sim, "simulation.telemetry_rate_hz", lo=0.0, hi=1000.0, strict_lo=True, default=10.0
         ),
+        faults=reader.fault_profiles(sim, "simulation.faults"),
     )
 
 
@@ -303,6 +309,32 @@ class _Reader:
         if not isinstance(value, bool):
             raise self.fail(key, f"must be true or false, got {value!r}")
         return value
+
+    def fault_profiles(self, parent: dict, key: str) -> str:
+        """A list of profile names (``[sensors, wind]``) or one string as ``--faults`` takes it
+        (``sensors,wind``), each name checked; the canonical comma-joined form."""
+        leaf = key.rsplit(".", 1)[-1]
+        value = parent.get(leaf)
+        if value is None:
+            return ""
+        if isinstance(value, str):
+            names = [part.strip() for part in value.split(",")]
+            paths = [key] * len(names)
+        elif isinstance(value, list):
+            names, paths = value, [f"{key}[{k}]" for k in range(len(value))]
+        else:
+            raise self.fail(key, f"must be a list of fault profile names or one string of them, got {value!r}")
+        kept = []
+        for name, path in zip(names, paths):
+            if not isinstance(name, str) or not name.strip():
+                raise self.fail(path, f"must be a fault profile name, got {name!r}")
+            try:
+                parse_faults(name)
+            except ValueError as exc:
+                raise self.fail(path, str(exc)) from None
+            if name.strip() != "none":
+                kept.append(name.strip())
+        return ",".join(kept)
 
     def choice(self, parent: dict, key: str, options: tuple[str, ...]) -> str:
         leaf = key.rsplit(".", 1)[-1]

@@ -7,18 +7,24 @@ curve); the campaigns that measure the rates live in ``ata-companion campaign``.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
+import sitl.__main__ as sitl_main
 from ata_companion import lockstep
+from ata_companion.commands.main import main
 from ata_companion.core.watch import WINDOW_S, FormationWatch
 from ata_companion.errors import ConfigError
 from ata_companion.mission import Mission
+from sitl import config as sitl_config
 from sitl.faults import PROFILES, combine, parse_faults
 from sitl.server import SitlOptions, SitlServer
-from tests.missions import with_ata
+from tests.missions import TINY, with_ata
 
 
 def test_profiles_combine_left_to_right_and_all_is_sensors_wind_clock_and_link() -> None:
@@ -62,6 +68,48 @@ def test_the_wind_blows_from_a_seeded_direction_at_5_m_s(monterey: Mission) -> N
     b = lockstep.make_world(monterey, 4, 2, faults=parse_faults("wind")).wind.mean_m_s
     assert math.hypot(*a) == pytest.approx(5.0) and math.hypot(*b) == pytest.approx(5.0)
     assert not np.allclose(a, b)
+
+
+def _tiny_with_faults(directory: Path, faults: object) -> Path:
+    document = yaml.safe_load(TINY.read_text(encoding="utf-8"))
+    document["simulation"]["faults"] = faults
+    path = directory / "tiny_faults.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
+    return path
+
+
+def test_a_missions_own_faults_are_flown_by_every_shell_unless_the_command_line_names_others(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny_with_faults(tmp_path, ["lost@station"])  # seed 1 loses a member of "north"
+    assert main(["simulate", "--config", str(path), "--vehicles", "4", "--seed", "1"]) == 1
+    flown = capsys.readouterr()
+    assert json.loads(flown.out)["outcome"] == "degraded"
+    assert "flying the mission's faults (simulation.faults): lost@station" in flown.err  # said, not a surprise
+    assert main(["simulate", "--config", str(path), "--vehicles", "4", "--seed", "1", "--faults", "none"]) == 0
+    clean = capsys.readouterr()
+    assert json.loads(clean.out)["outcome"] == "allocated" and "simulation.faults" not in clean.err
+    out = tmp_path / "runs.jsonl"
+    assert main(["campaign", "--config", str(path), "--sizes", "4", "--seeds", "1", "--noise", "off", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    (row,) = [json.loads(line) for line in out.read_text(encoding="utf-8").splitlines()]
+    assert (row["campaign"]["axis"], row["faults"], row["outcome"]) == ("lost@station", ["lost@station"], "degraded")
+    mission = sitl_config.load_mission(path)
+    assert mission.simulation.faults == "lost@station"
+    for argv, names in ((["--config", str(path)], ("lost@station",)), (["--config", str(path), "--faults", "wind"], ("wind",))):
+        options = sitl_main.options_from_args(sitl_main.build_parser().parse_args(argv), mission.simulation.faults)
+        assert options.faults.names == names
+
+
+def test_link_faults_named_by_the_mission_are_refused_in_lockstep_by_their_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _tiny_with_faults(tmp_path, "sensors,link30")  # as --faults writes them
+    assert sitl_config.load_mission(path).simulation.faults == "sensors,link30"  # fine through MAVLink
+    for command in (["simulate"], ["campaign", "--sizes", "4", "--seeds", "1"]):
+        assert main([*command, "--config", str(path)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("ata-companion: error: simulation.faults: link faults exist only on the MAVLink path"), err
 
 
 def test_gps_outages_last_two_seconds_at_one_percent_a_second(monterey: Mission) -> None:

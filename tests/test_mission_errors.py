@@ -19,6 +19,7 @@ from typing import Any
 import pytest
 import yaml
 
+from ata_companion import lockstep
 from ata_companion.errors import ConfigError
 from ata_companion.mission import load_mission, parse_mission
 from tests.missions import square_mission_document
@@ -129,6 +130,33 @@ def test_each_mistake_names_its_key_path_and_value(mistake: Mistake) -> None:
         parse_mission(document)
     assert info.value.key_path == mistake.key_path
     assert str(info.value).startswith(f"{mistake.key_path}: ")
+    assert mistake.shown in str(info.value)
+
+
+SIMULATION_MISTAKES = [
+    Mistake("typo in a simulation key", "simulation.altitude_layer", 5.0, "simulation.altitude_layer",
+            "did you mean 'altitude_layer_m'?"),
+    Mistake("text for a simulation number", "simulation.altitude_layer_m", "five", "simulation.altitude_layer_m", "'five'"),
+    Mistake("a scatter vertex far away", "simulation.scatter", {"enu_m": [[-1e9, 0], [0, 0], [0, 100]]},
+            "simulation.scatter.enu_m", "(-1000000000.0, 0.0)"),
+    Mistake("text for the scatter", "simulation.scatter", {"enu_m": "north"}, "simulation.scatter.enu_m", "'north'"),
+    Mistake("yes for a switch", "simulation.noise", "yes", "simulation.noise", "'yes'"),
+    Mistake("an unknown fault profile", "simulation.faults", ["sensors", "gusts"], "simulation.faults[1]", "'gusts'"),
+    Mistake("a fault profile misspelt", "simulation.faults", "sensor,wind", "simulation.faults", "did you mean 'sensors'?"),
+    Mistake("an unknown loss phase", "simulation.faults", ["lost@parking"], "simulation.faults[0]", "did you mean 'lost@spacing'?"),
+    Mistake("a number for the faults", "simulation.faults", 3, "simulation.faults", "got 3"),
+    Mistake("an empty fault name", "simulation.faults", "sensors,,wind", "simulation.faults", "got ''"),
+]
+
+
+@pytest.mark.parametrize("mistake", SIMULATION_MISTAKES, ids=lambda m: m.kind)
+def test_each_simulation_mistake_names_its_key_path_and_value(mistake: Mistake) -> None:
+    """The agent leaves the ``simulation`` block to the simulators; every shell that builds a
+    world reads it through ``lockstep.world_mission`` (``ata-sitl`` through the same parser)."""
+    mission = parse_mission(_put(copy.deepcopy(square_mission_document(SIDE)), mistake.key, mistake.value))
+    with pytest.raises(ConfigError) as info:
+        lockstep.world_mission(mission)
+    assert info.value.key_path == mistake.key_path
     assert mistake.shown in str(info.value)
 
 

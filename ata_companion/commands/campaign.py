@@ -25,7 +25,7 @@ from pathlib import Path
 
 from ata_companion import lockstep
 from ata_companion.campaign import identity, native, table
-from ata_companion.campaign.axes import NOISE_MODES, parse_axes, parse_numbers
+from ata_companion.campaign.axes import CLEAN, NOISE_MODES, Axis, parse_axes, parse_numbers
 from ata_companion.campaign.executors import DaskExecutor, Executor, LocalExecutor
 from ata_companion.campaign.jobs import make_jobs
 from ata_companion.campaign.progress import CampaignProgress
@@ -34,7 +34,7 @@ from ata_companion.campaign.runner import run_campaign
 from ata_companion.campaign.store import ResultsFile, read_finished
 from ata_companion.commands.common import FLEET_SIZE_HINT_HELP, create_report_dir, load_with_overrides
 from ata_companion.errors import ConfigError
-from ata_companion.mission import MAX_FLEET
+from ata_companion.mission import MAX_FLEET, Mission
 
 MAX_RUNS = 100_000
 """Most runs one campaign may grid (sizes x seeds x fault axes x noise settings): ten times
@@ -53,9 +53,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help=FLEET_SIZE_HINT_HELP)
     parser.add_argument("--sizes", default="32", help="fleet sizes, e.g. 6,8,16,32,64,128 or 8-12")
     parser.add_argument("--seeds", default="1-10", help="seeds, e.g. 1-20 or 1,5,9")
-    parser.add_argument("--faults", metavar="AXES", default="none",
+    parser.add_argument("--faults", metavar="AXES", default=None,
                         help="fault axes, comma-separated; profiles within one axis joined by '+', "
-                             "e.g. none,sensors,wind,sensors+wind,lost@polish (default: none)")
+                             "e.g. none,sensors,wind,sensors+wind,lost@polish (default: one axis, the mission's "
+                             "simulation.faults, none if it has none)")
     parser.add_argument("--noise", choices=tuple(NOISE_MODES), default="both",
                         help="the mission's own sensor noise (simulation.sensor_noise): off, on or both (default)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
@@ -75,6 +76,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def _axes(text: str | None, mission: Mission) -> list[Axis]:
+    """``--faults``' axes, or without it the one the mission's ``simulation.faults`` names."""
+    if text is not None:
+        return parse_axes(text)
+    names = lockstep.mission_faults(mission).names
+    try:
+        return parse_axes("+".join(names) or CLEAN)
+    except ConfigError as exc:  # link profiles: a campaign is lockstep
+        raise ConfigError("simulation.faults", exc.problem, ",".join(names)) from None
+
+
 def run(args: argparse.Namespace) -> int:
     if args.build_native:
         print(_native_build())
@@ -82,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     mission = load_with_overrides(args.config, args.fleet_size_hint)  # the hint in the document workers fly
     sizes = parse_numbers(args.sizes, "--sizes", high=MAX_FLEET, max_count=MAX_RUNS)
     seeds = parse_numbers(args.seeds, "--seeds", low=0, max_count=MAX_RUNS)  # seed 0 as in simulate
-    axes = parse_axes(args.faults)
+    axes = _axes(args.faults, mission)
     grid = (len(sizes), len(seeds), len(axes), len(NOISE_MODES[args.noise]))
     if math.prod(grid) > MAX_RUNS:
         raise ConfigError("--sizes x --seeds x --faults x --noise",

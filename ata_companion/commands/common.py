@@ -69,15 +69,27 @@ def setup_logging(level: str) -> None:
     logging.basicConfig(level=getattr(logging, level), format=LOG_FORMAT, stream=sys.stderr)
 
 
-def faults_from_arg(text: str | None) -> Faults:
-    """``--faults NAME[,NAME...]``: the world's fault profiles (``sitl.faults``), combined."""
+def faults_from_arg(text: str | None) -> Faults | None:
+    """``--faults NAME[,NAME...]``: the world's fault profiles (``sitl.faults``), combined;
+    None when not given (the run flies the mission's ``simulation.faults``; ``none`` is none)."""
+    if text is None:
+        return None
     try:
         return parse_faults(text)
     except ValueError as exc:
         raise ConfigError("--faults", str(exc), text) from None
 
 
-FAULTS_HELP = f"fault profiles, combined left to right: {', '.join(known_profiles())} (docs/faults.md)"
+def say_mission_faults(program: str, text: str | None, mission_faults: Faults) -> None:
+    """Without ``--faults`` a run flies the mission's ``simulation.faults``: say which, once, on
+    stderr, so a fault profile nobody typed is no surprise in the results."""
+    if text is None and mission_faults.names:
+        print(f"{program}: flying the mission's faults (simulation.faults): {','.join(mission_faults.names)} "
+              "(--faults none for a clean world)", file=sys.stderr)
+
+
+FAULTS_HELP = (f"fault profiles, combined left to right: {', '.join(known_profiles())}, or none "
+               "(default: the mission's simulation.faults; docs/faults.md)")
 
 
 FLEET_SIZE_HINT_HELP = "override the mission's ata.fleet_size_hint (none: start on the largest curve)"

@@ -10,6 +10,7 @@ from pathlib import Path
 from ata_companion import lockstep, report
 from ata_companion.commands.common import (
     FAULTS_HELP, FLEET_SIZE_HINT_HELP, create_report_dir, faults_from_arg, load_with_overrides,
+    say_mission_faults,
 )
 from ata_companion.errors import ConfigError
 from ata_companion.mission import MAX_FLEET
@@ -49,7 +50,8 @@ def check_fleet_arguments(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     check_fleet_arguments(args)
     mission = load_with_overrides(args.config, args.fleet_size_hint)
-    faults = faults_from_arg(args.faults)
+    faults = lockstep.lockstep_faults(mission, faults_from_arg(args.faults))
+    say_mission_faults("ata-companion simulate", args.faults, faults)
     if args.report:
         create_report_dir(args.report)  # now, not after the whole flight
     result = lockstep.simulate(mission, args.vehicles, args.seed, noise=args.noise, faults=faults)

@@ -37,7 +37,7 @@ from typing import Any
 from ata_companion import lockstep, report
 from ata_companion.commands.common import (
     FAULTS_HELP, FLEET_SIZE_HINT_HELP, check_number, create_report_dir, faults_from_arg, load_with_overrides,
-    with_document_value,
+    say_mission_faults, with_document_value,
 )
 from ata_companion.commands.export import inline_yaml
 from ata_companion.commands.run import SETPOINT_RATE_HZ
@@ -157,6 +157,7 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         raise ConfigError("--timeout", "must be > 0", args.timeout)
     noise = world.simulation.noise if args.noise is None else bool(args.noise)
     faults_from_arg(args.faults)  # a bad profile is the user's mistake, before any process starts
+    say_mission_faults("ata-companion --sitl", args.faults, lockstep.mission_faults(mission))
     speedup = _speedup(args.speedup, args.vehicles)
     name = f"sitl-{mission.spec.name}-n{args.vehicles}-s{args.seed}"
     report_dir = create_report_dir(Path(args.report) if args.report else Path("reports") / name, "logs")
@@ -352,7 +353,7 @@ class _Demo:
             "--gcs-port", str(o.gcs_port),
             "--tick-hz", f"{o.tick_hz:g}",
             "--noise" if o.noise else "--no-noise",
-            *(["--faults", o.faults] if o.faults else []),
+            *(["--faults", o.faults] if o.faults is not None else []),
         ]
         self.sitl = self.group.start("sitl", argv, stop_last=True)
 
