@@ -3,11 +3,14 @@
 Property tests (hypothesis) on the pieces every datagram goes through: the codec, the
 autopilot view, the radar assembler and the driver. Whatever arrives, nothing raises, the
 machine never sees a non-finite number, and every setpoint the driver lets out is finite and
-inside the airframe's envelope.
+inside the airframe's envelope. Then the whole agent on a simulated autopilot, with the pilot
+switching modes among hostile datagrams: no setpoint outside the envelope, none over the
+pilot's mode.
 """
 
 from __future__ import annotations
 
+import asyncio
 import math
 from pathlib import Path
 
@@ -23,6 +26,8 @@ from ata_companion.link.radar import ScanAssembler
 from ata_companion.link.telemetry import AutopilotView
 from ata_companion.link.timebase import TimeMap
 from ata_companion.mission import load_mission
+from tests.harness import AgentHarness, ScriptedMachine
+from tests.test_agent import engaged
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSION = load_mission(ROOT / "mission_configs" / "copter_square.yaml")
@@ -63,9 +68,9 @@ def _frames(draw_messages: list[tuple[int, mavlink.MAVLink_message]]) -> bytes:
 
 
 @st.composite
-def hostile_datagrams(draw) -> bytes:
+def hostile_datagrams(draw, frames=st.tuples(sysid, messages)) -> bytes:
     """Valid frames (from several systems), with truncation, bit flips and random bytes mixed in."""
-    data = _frames(draw(st.lists(st.tuples(sysid, messages), max_size=6)))
+    data = _frames(draw(st.lists(frames, max_size=6)))
     if data and draw(st.booleans()):
         cut = draw(st.integers(0, len(data)))
         data = data[:cut]
@@ -166,3 +171,59 @@ def test_the_machine_never_sees_a_non_finite_number_and_setpoints_stay_in_the_en
         v = spec.vehicle
         assert v.min_speed_m_s <= setpoint.speed_m_s <= v.max_speed_m_s
         assert abs(setpoint.yaw_rate_rad_s) <= v.max_yaw_rate_rad_s
+
+
+# -- the whole agent ---------------------------------------------------------------------------
+
+not_the_autopilots_mode = st.tuples(sysid, messages).filter(lambda frame: not (frame[0] == 1 and frame[1].get_type() == "HEARTBEAT"))
+"""Any frame but a well-formed HEARTBEAT of the autopilot itself: that one *is* the mode, and
+what it says the agent must believe."""
+
+class _Commanding(ScriptedMachine):
+    """Commands all through the schedule (the scripted machine's assignment ends its setpoints)."""
+
+    assign_after_s = 600.0
+
+
+HEARD_WITHIN_S = 1.0 + 0.2
+"""The autopilot's HEARTBEAT period, and two simulator ticks: by then the agent knows the mode."""
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.floats(0.1, 5.0), st.one_of(
+    st.sampled_from(["LOITER", "RTL", "GUIDED"]), hostile_datagrams(not_the_autopilots_mode))), max_size=10))
+def test_whatever_arrives_the_agent_commands_only_in_the_envelope_and_never_over_the_pilots_mode(schedule) -> None:
+    """The agent, engaged on a simulated ArduCopter, while the pilot switches modes and hostile
+    datagrams arrive on its link: every setpoint it sends is finite and inside the airframe's
+    limits, and none is sent once the autopilot has been in a mode the agent did not choose for
+    longer than it takes a HEARTBEAT to say so."""
+    limits = MISSION.spec.vehicle
+    modes: list[tuple[float, str]] = []
+
+    async def go() -> AgentHarness:
+        h = AgentHarness(MISSION, machine_factory=_Commanding)
+
+        async def fly(seconds: float) -> None:
+            for _ in range(round(seconds / h.server.tick_s)):
+                h.step()
+                modes.append((h.now_s, h.vehicle.mode_name))
+                await h.settle()
+
+        await engaged(h)
+        for delay_s, action in schedule:
+            await fly(delay_s)
+            if isinstance(action, str):
+                h.pilot_set_mode(action)
+            else:
+                h.send_on_companion_link(action)
+        await fly(2.0)
+        return h
+
+    h = asyncio.run(asyncio.wait_for(go(), 120))
+    for t_s, message in h.sent.setpoints():
+        assert message.get_type() == "SET_POSITION_TARGET_LOCAL_NED", message
+        velocity = (message.vx, message.vy, message.vz)
+        assert all(math.isfinite(v) for v in (*velocity, message.yaw_rate)), message
+        assert math.hypot(*velocity) <= limits.max_speed_m_s + 1e-3 and abs(message.yaw_rate) <= limits.max_yaw_rate_rad_s + 1e-6
+        recent = [mode for when_s, mode in modes if t_s - HEARD_WITHIN_S <= when_s <= t_s]
+        assert not recent or "GUIDED" in recent, (t_s, recent)  # out of GUIDED all that while: the pilot's
