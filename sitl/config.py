@@ -128,7 +128,29 @@ MAX_COORDINATE_M = 1.0e6
 
 class _MissionLoader(yaml.SafeLoader):
     """YAML 1.2's numbers with an exponent (``1e6``, ``1.5e2``): the agent reads them as numbers,
-    where plain YAML 1.1 reads strings, and the two programs must agree on the file format."""
+    where plain YAML 1.1 reads strings, and the two programs must agree on the file format.
+    A key given twice in one mapping is refused, as the agent refuses it: YAML would silently
+    use the last, and the simulator would fly what its reader did not mean."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._checked: set[int] = set()
+
+    def flatten_mapping(self, node: yaml.MappingNode) -> None:
+        if id(node) not in self._checked:  # as written, before merge keys fold other mappings in
+            self._checked.add(id(node))
+            lines: dict[str, int] = {}
+            for key_node, _value in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                line = key_node.start_mark.line + 1
+                first = lines.setdefault(key_node.value, line)
+                if first != line:
+                    raise SitlConfigError(
+                        f"key {key_node.value!r} given twice, on lines {first} and {line}; keep one "
+                        "(YAML would silently use the last)"
+                    )
+        super().flatten_mapping(node)
 
 
 _MissionLoader.add_implicit_resolver(
@@ -152,6 +174,8 @@ def load_mission(path: str | Path) -> SitlMission:
         raw = yaml.load(text, Loader=_MissionLoader)
     except yaml.YAMLError as exc:
         raise SitlConfigError(f"{path}: not valid YAML ({exc})") from None
+    except SitlConfigError as exc:
+        raise SitlConfigError(f"{path}: {exc}") from None
     return parse_mission(raw, source=str(path))
 
 

@@ -316,6 +316,13 @@ def test_a_duplicate_key_names_its_key_path_and_both_lines(tmp_path: Path) -> No
         f"radar.sigma_m: given twice, 50 on line {line} and 3.0 on line {line + 1}; keep one (YAML would silently "
         "use the last)"
     )
+    done = subprocess.run([sys.executable, "-m", "sitl", "--config", str(path)], capture_output=True, text=True,
+                          timeout=120, cwd=ROOT)  # ata-sitl on its own reads the file with its own parser
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [
+        f"ata-sitl: error: {path}: key 'sigma_m' given twice, on lines {line} and {line + 1}; keep one "
+        "(YAML would silently use the last)"
+    ]
 
 
 def test_a_duplicate_key_in_a_list_item_names_the_item(tmp_path: Path) -> None:
@@ -328,11 +335,13 @@ def test_merge_keys_still_override_the_keys_they_merge() -> None:
     """``<<: *base`` and the same key beside it is YAML's way to override, not a key given twice,
     also where the merged mapping is itself merged before it is read (``inner`` into ``late``)."""
     from ata_companion.mission import MissionLoader
+    from sitl.config import _MissionLoader as SimulatorLoader
 
     text = "base: &base {x: 1, y: 2}\nnest: {inner: &inner {<<: *base, x: 3}}\nlate: {<<: *inner, y: 4}\n"
-    assert yaml.load(text, Loader=MissionLoader) == {
-        "base": {"x": 1, "y": 2}, "nest": {"inner": {"x": 3, "y": 2}}, "late": {"x": 3, "y": 4},
-    }
+    for loader in (MissionLoader, SimulatorLoader):
+        assert yaml.load(text, Loader=loader) == {
+            "base": {"x": 1, "y": 2}, "nest": {"inner": {"x": 3, "y": 2}}, "late": {"x": 3, "y": 4},
+        }, loader
 
 
 SHIPPED = sorted([*ROOT.glob("mission_configs/*.yaml"), ROOT / "ata_companion" / "data" / "monterey_bay.yaml",
