@@ -85,10 +85,11 @@ def make_world(
 ) -> World:
     """The world of one run, exactly as ``ata-sitl`` builds it for the same arguments
     (``faults`` None: the mission's, as ``ata-sitl`` without ``--faults``)."""
+    world = world_mission(mission)
     if faults is None:
-        faults = mission_faults(mission)
+        faults = parse_faults(world.simulation.faults)
     try:
-        return build_world(world_mission(mission), vehicles, seed, faults=faults, noise=noise)
+        return build_world(world, vehicles, seed, faults=faults, noise=noise)
     except ValueError as exc:
         raise ConfigError("simulation.scatter", str(exc)) from None
 

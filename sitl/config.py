@@ -85,7 +85,7 @@ class Simulation:
     tick_hz: float
     radar_rate_hz: float
     telemetry_rate_hz: float
-    faults: str = ""
+    faults: str
     """``simulation.faults``: the fault profiles a run flies when its command line names none,
     as ``--faults`` writes them (``"sensors,wind"``; ``""``: none)."""
 

@@ -45,6 +45,7 @@ from ata_companion.commands.trigger import MAX_START_IN_S
 from ata_companion.summary import summarise
 from sitl.config import TICK_HZ_RANGE
 from sitl.build import World, noise_summary
+from sitl.faults import parse_faults
 from ata_companion.demo import pace
 from ata_companion.errors import AtaError, ConfigError
 from ata_companion.link import autopilot as ap
@@ -157,7 +158,7 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         raise ConfigError("--timeout", "must be > 0", args.timeout)
     noise = world.simulation.noise if args.noise is None else bool(args.noise)
     faults_from_arg(args.faults)  # a bad profile is the user's mistake, before any process starts
-    say_mission_faults("ata-companion --sitl", args.faults, lockstep.mission_faults(mission))
+    say_mission_faults("ata-companion --sitl", args.faults, parse_faults(world.simulation.faults))
     speedup = _speedup(args.speedup, args.vehicles)
     name = f"sitl-{mission.spec.name}-n{args.vehicles}-s{args.seed}"
     report_dir = create_report_dir(Path(args.report) if args.report else Path("reports") / name, "logs")
